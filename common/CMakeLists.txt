@@ -1,0 +1,27 @@
+configure_file(include/psa/common/version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/psa/common/version.hpp @ONLY)
+
+add_library(psa_common STATIC
+  src/atomic_file.cpp
+  src/box3d.cpp
+  src/cli.cpp
+  src/config.cpp
+  src/error.cpp
+  src/hash.cpp
+  src/log.cpp
+  src/point_cloud.cpp
+  src/progress.cpp
+)
+target_include_directories(psa_common PUBLIC include ${CMAKE_CURRENT_BINARY_DIR}/generated)
+target_link_libraries(psa_common
+  PUBLIC CLI11::CLI11 Threads::Threads
+  PRIVATE yaml-cpp PkgConfig::XXHASH)
+
+# Binary per-frame caches (cluster and box caches) live in common/ so every stage shares one format.
+file(GLOB PSA_CACHE_SOURCES CONFIGURE_DEPENDS src/cache/*.cpp)
+if(PSA_CACHE_SOURCES)
+  target_sources(psa_common PRIVATE ${PSA_CACHE_SOURCES})
+endif()
+
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tools/CMakeLists.txt)
+  add_subdirectory(tools)
+endif()

@@ -1,0 +1,23 @@
+# Test helpers: the path to ../shared (real frames, reference outputs) is passed in, and tests skip
+# with a message when it is absent.
+get_filename_component(PSA_SHARED_DIR ${PROJECT_SOURCE_DIR}/../shared ABSOLUTE)
+
+# psa_add_test(<name> SOURCES ... LIBS ...): one GoogleTest executable, every TEST registered in CTest.
+function(psa_add_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE ${T_LIBS} psa_test_support GTest::gtest GTest::gtest_main)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
+    PROPERTIES ENVIRONMENT "PSA_SHARED_DIR=${PSA_SHARED_DIR};PSA_BIN_DIR=${PROJECT_BINARY_DIR}/bin")
+endfunction()
+
+add_library(psa_test_support STATIC support/test_support.cpp)
+target_include_directories(psa_test_support PUBLIC support)
+target_link_libraries(psa_test_support PUBLIC psa_common GTest::gtest)
+
+# One folder per area; each has its own CMakeLists.txt.
+foreach(area common data synth)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
+    add_subdirectory(${area})
+  endif()
+endforeach()
