@@ -40,6 +40,7 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 
 add_subdirectory(common)
 add_subdirectory(data)
+add_subdirectory(preprocess)
 
 if(PSA_BUILD_TESTS)
   enable_testing()

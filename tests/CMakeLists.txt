@@ -7,16 +7,18 @@ function(psa_add_test name)
   cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} psa_test_support GTest::gtest GTest::gtest_main)
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
-    PROPERTIES ENVIRONMENT "PSA_SHARED_DIR=${PSA_SHARED_DIR};PSA_BIN_DIR=${PROJECT_BINARY_DIR}/bin")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
 
 add_library(psa_test_support STATIC support/test_support.cpp)
 target_include_directories(psa_test_support PUBLIC support)
 target_link_libraries(psa_test_support PUBLIC psa_common GTest::gtest)
+# Where tests find ../shared and the tool binaries; $PSA_SHARED_DIR / $PSA_BIN_DIR override them at run time.
+target_compile_definitions(psa_test_support PRIVATE
+  PSA_DEFAULT_SHARED_DIR="${PSA_SHARED_DIR}" PSA_DEFAULT_BIN_DIR="${PROJECT_BINARY_DIR}/bin")
 
 # One folder per area; each has its own CMakeLists.txt.
-foreach(area common data synth)
+foreach(area common cache data synth preprocess)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()

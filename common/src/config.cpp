@@ -136,6 +136,18 @@ Params& Params::add(const std::string& key, std::vector<double>* field, std::str
                     }});
 }
 
+Params& Params::add(const std::string& key, std::vector<int>* field, std::string help) {
+  return add_field({key, std::move(help),
+                    [key, field](const std::string& text, const std::string& src) {
+                      *field = parse_as<std::vector<int>>(key, text, src, "list of integers");
+                    },
+                    [field] {
+                      YAML::Emitter em;
+                      em << YAML::Flow << *field;
+                      return std::string(em.c_str());
+                    }});
+}
+
 Params& Params::add_choice(const std::string& key, std::string* field, std::vector<std::string> choices,
                            std::string help) {
   help += " (one of: " + join(choices) + ")";

@@ -53,17 +53,19 @@ std::string Progress::render() const {
   const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
   const double rate = elapsed > 0 ? done / elapsed : 0.0;
   char buf[160];
-  std::string out = label_ + " " + std::to_string(done) + "/" + std::to_string(total_);
+  // Built with append(): GCC 12 gives a false -Wrestrict on chains of operator+ with literals.
+  std::string out = label_;
+  out.append(" ").append(std::to_string(done)).append("/").append(std::to_string(total_));
   if (total_ > 0) {
     std::snprintf(buf, sizeof buf, " %5.1f%%", 100.0 * done / total_);
     out += buf;
   }
   std::snprintf(buf, sizeof buf, " %.2f/s", rate);
   out += buf;
-  if (done < total_ && rate > 0) out += " ETA " + format_duration((total_ - done) / rate);
-  out += " elapsed " + format_duration(elapsed);
+  if (done < total_ && rate > 0) out.append(" ETA ").append(format_duration((total_ - done) / rate));
+  out.append(" elapsed ").append(format_duration(elapsed));
   std::lock_guard lock(mutex_);
-  if (!status_.empty()) out += " " + status_;
+  if (!status_.empty()) out.append(" ").append(status_);
   return out;
 }
 
@@ -82,7 +84,8 @@ void Progress::maybe_print(bool force) {
   if (mode_ == ProgressMode::bar) {
     const std::size_t width = 24;
     const std::size_t filled = total_ ? width * std::min(done_.load(), total_) / total_ : 0;
-    std::string bar = "[" + std::string(filled, '#') + std::string(width - filled, '.') + "] ";
+    std::string bar(1, '[');
+    bar.append(filled, '#').append(width - filled, '.').append("] ");
     std::fprintf(stderr, "\r\033[K%s%s", bar.c_str(), line.c_str());
   } else {
     std::fprintf(stderr, "%s\n", line.c_str());

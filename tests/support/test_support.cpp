@@ -13,6 +13,7 @@ namespace fs = std::filesystem;
 
 std::optional<fs::path> shared_dir() {
   if (const char* env = std::getenv("PSA_SHARED_DIR"); env && fs::is_directory(env)) return fs::path(env);
+  if (fs::is_directory(PSA_DEFAULT_SHARED_DIR)) return fs::path(PSA_DEFAULT_SHARED_DIR);
   if (fs::is_directory("../shared")) return fs::absolute("../shared");
   return std::nullopt;
 }
@@ -27,7 +28,7 @@ std::optional<fs::path> real_frame(const std::string& name) {
 
 fs::path bin_dir() {
   if (const char* env = std::getenv("PSA_BIN_DIR")) return env;
-  return fs::current_path();
+  return PSA_DEFAULT_BIN_DIR;
 }
 
 std::string tool(const std::string& name) { return (bin_dir() / name).string(); }

@@ -49,6 +49,7 @@ class Params {
   Params& add(const std::string& key, bool* field, std::string help);
   Params& add(const std::string& key, std::string* field, std::string help);
   Params& add(const std::string& key, std::vector<double>* field, std::string help);
+  Params& add(const std::string& key, std::vector<int>* field, std::string help);
   // A string field restricted to `choices`.
   Params& add_choice(const std::string& key, std::string* field, std::vector<std::string> choices, std::string help);
 

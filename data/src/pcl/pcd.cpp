@@ -1,0 +1,44 @@
+// PCD frames through pcl::PCDReader / PCDWriter.
+#include <pcl/io/pcd_io.h>
+
+#include "cloud2_conversion.hpp"
+#include "header_checks.hpp"
+#include "psa/common/atomic_file.hpp"
+#include "psa/common/error.hpp"
+#include "psa/data/pcl_formats.hpp"
+
+namespace psa::data {
+
+LabelledCloud read_pcd(const std::filesystem::path& path) {
+  detail::check_pcd_header(path);
+  pcl::PCLPointCloud2 cloud2;
+  Eigen::Vector4f origin;
+  Eigen::Quaternionf orientation;
+  int version = 0;
+  int status = -1;
+  try {
+    status = pcl::PCDReader().read(path.string(), cloud2, origin, orientation, version);
+  } catch (const std::exception& e) {
+    throw Error(std::string("PCL cannot read this PCD file: ") + e.what(), {path.string(), ""});
+  }
+  if (status < 0)
+    throw Error("PCL cannot read this PCD file (status " + std::to_string(status) +
+                    "): not a PCD file, truncated, or a bad header",
+                {path.string(), ""});
+  return detail::from_cloud2(cloud2, path);
+}
+
+void write_pcd(const std::filesystem::path& path, const PointCloud& cloud, const std::vector<std::uint32_t>* labels) {
+  const pcl::PCLPointCloud2 cloud2 = detail::to_cloud2(cloud, labels);
+  // PCL renders the header; the binary body is the packed point data itself, so it goes through AtomicFile
+  // instead of PCL's own (non-atomic) file writer.
+  const std::string header =
+      pcl::PCDWriter().generateHeaderBinary(cloud2, Eigen::Vector4f::Zero(), Eigen::Quaternionf::Identity());
+  AtomicFile out(path);
+  out.write(header);
+  out.write("DATA binary\n");  // PCL's writer adds this line itself after the generated header
+  out.write(cloud2.data.data(), cloud2.data.size());
+  out.commit();
+}
+
+}  // namespace psa::data

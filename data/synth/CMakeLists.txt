@@ -1,0 +1,12 @@
+# psa_synth: procedural street scenes, a ray caster for the sensor models in data/sensors/sensors.yaml, and the
+# SemanticKITTI-layout dataset writer behind psa-synth.
+file(GLOB PSA_SYNTH_SOURCES CONFIGURE_DEPENDS src/*.cpp)
+add_library(psa_synth STATIC ${PSA_SYNTH_SOURCES})
+target_include_directories(psa_synth PUBLIC include)
+target_link_libraries(psa_synth PUBLIC psa_data psa_common Threads::Threads)
+
+# Benchmark and statistics helpers (not tests): scripts/bench_synth.sh and scripts/synth_stats.sh run them.
+add_executable(psa-synth-bench bench/bench_synth.cpp)
+target_link_libraries(psa-synth-bench PRIVATE psa_synth)
+add_executable(psa-synth-stats bench/synth_stats.cpp)
+target_link_libraries(psa-synth-stats PRIVATE psa_synth)

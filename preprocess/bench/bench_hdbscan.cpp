@@ -1,0 +1,120 @@
+// HDBSCAN on the reference non-ground points of each real frame: our seconds beside the reference's
+// (scikit-learn-contrib hdbscan 0.8.40, ../shared/reference/oracle/hdbscan_results.jsonl), the adjusted Rand
+// index against the reference labels, cluster counts; then the scaling over input size.
+// Usage: bench_hdbscan [SHARED_DIR] [--runs N]
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "psa/common/atomic_file.hpp"
+#include "psa/data/frame.hpp"
+#include "psa/preprocess/cluster/hdbscan.hpp"
+#include "psa/preprocess/cluster/rand_index.hpp"
+
+namespace fs = std::filesystem;
+using namespace psa;
+
+namespace {
+std::vector<std::int32_t> read_i32(const fs::path& p) {
+  const std::string b = read_file(p);
+  std::vector<std::int32_t> v(b.size() / 4);
+  std::memcpy(v.data(), b.data(), v.size() * 4);
+  return v;
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  fs::path shared = "../shared";
+  int runs = 5;
+  for (int i = 1; i < argc; ++i) {
+    std::string a = argv[i];
+    if (a == "--runs" && i + 1 < argc) runs = std::stoi(argv[++i]);
+    else shared = a;
+  }
+  const fs::path real = shared / "data/real", oracle = shared / "reference/oracle";
+  std::ifstream jf(oracle / "hdbscan_results.jsonl");
+  if (!jf) {
+    std::fprintf(stderr, "bench_hdbscan: %s not found\n", (oracle / "hdbscan_results.jsonl").c_str());
+    return 1;
+  }
+  const std::map<std::string, std::string> files = {
+      {"semkitti_00_000000", "semkitti_00_000000.bin"}, {"semkitti_00_000001", "semkitti_00_000001.bin"},
+      {"semkitti_00_000002", "semkitti_00_000002.bin"}, {"kitti_obj_000008_fov", "kitti_obj_000008_fov.bin"},
+      {"nuscenes_LIDAR_TOP_1532402927647951", "nuscenes_LIDAR_TOP_1532402927647951.pcd.bin"},
+      {"ouster128_000000", "ouster128_000000.bin"}};
+  std::printf("HDBSCAN min_cluster_size 20, eom, 1 thread; ours = median of %d runs (knn + exact MST + tree)\n", runs);
+  std::printf("%-36s %5s %7s | %9s %9s %7s | %6s | %8s %8s\n", "frame", "eps", "points", "ours s", "ref s", "ratio",
+              "ARI", "clusters", "ref");
+  for (std::string line; std::getline(jf, line);) {
+    if (line.empty()) continue;
+    const auto j = nlohmann::json::parse(line);
+    const std::string frame = j["frame"];
+    const double eps = j["eps"];
+    if (!files.count(frame)) continue;
+    data::FrameRef ref;
+    ref.points = real / files.at(frame);
+    const auto fr = data::read_frame(ref);
+    const auto ng = read_i32(oracle / (frame + ".nonground.i32"));
+    char epsname[16];
+    std::snprintf(epsname, sizeof epsname, "%g", eps);
+    const auto reflab = read_i32(oracle / (frame + ".hdbscan_eps" + epsname + ".i32"));
+    std::vector<std::uint32_t> subset(ng.begin(), ng.end());
+    std::vector<float> xyz(3 * subset.size());
+    for (std::size_t k = 0; k < subset.size(); ++k) {
+      // The oracle ran on the frame as given, except the Ouster frame, whose z it shifted by -1.6 m; a
+      // constant shift changes no distance, so the clustering is the same either way.
+      xyz[3 * k] = fr.cloud.x[subset[k]], xyz[3 * k + 1] = fr.cloud.y[subset[k]], xyz[3 * k + 2] = fr.cloud.z[subset[k]];
+    }
+    preprocess::HdbscanParams p;
+    p.cluster_selection_epsilon = eps;
+    std::vector<double> secs;
+    preprocess::HdbscanResult res;
+    for (int r = 0; r < runs; ++r) {
+      const auto t0 = std::chrono::steady_clock::now();
+      res = preprocess::hdbscan(xyz.data(), subset.size(), p);
+      secs.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    }
+    std::sort(secs.begin(), secs.end());
+    std::vector<std::int32_t> refsub(subset.size());
+    for (std::size_t k = 0; k < subset.size(); ++k) refsub[k] = reflab[subset[k]];
+    const double ari = preprocess::adjusted_rand_index(res.labels, refsub);
+    const double ref_s = j["seconds"];
+    std::printf("%-36s %5.2f %7zu | %9.4f %9.3f %6.1fx | %6.4f | %8d %8d   (knn %.1f ms, mst %.1f ms, tree %.1f ms)\n",
+                frame.c_str(), eps, subset.size(), secs[secs.size() / 2], ref_s, ref_s / secs[secs.size() / 2], ari,
+                res.num_clusters, j["clusters"].get<int>(), res.ms_knn, res.ms_mst, res.ms_tree);
+  }
+  // Scaling: random subsets of the Ouster frame's non-ground points (the largest frame).
+  data::FrameRef ref;
+  ref.points = real / "ouster128_000000.bin";
+  const auto fr = data::read_frame(ref);
+  const auto ng = read_i32(oracle / "ouster128_000000.nonground.i32");
+  std::printf("\nscaling (subsets of the Ouster frame's non-ground points, eps 0.25):\n%8s %10s %14s\n", "points",
+              "seconds", "us per point");
+  std::mt19937_64 rng(1);
+  std::vector<std::int32_t> pool(ng.begin(), ng.end());
+  std::shuffle(pool.begin(), pool.end(), rng);
+  for (std::size_t m : {10000u, 50000u, 150000u}) {
+    if (m > pool.size()) m = pool.size();
+    std::vector<float> xyz(3 * m);
+    for (std::size_t k = 0; k < m; ++k)
+      xyz[3 * k] = fr.cloud.x[pool[k]], xyz[3 * k + 1] = fr.cloud.y[pool[k]], xyz[3 * k + 2] = fr.cloud.z[pool[k]];
+    preprocess::HdbscanParams p;
+    std::vector<double> secs;
+    for (int r = 0; r < std::max(1, runs / 2); ++r) {
+      const auto t0 = std::chrono::steady_clock::now();
+      preprocess::hdbscan(xyz.data(), m, p);
+      secs.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    }
+    std::sort(secs.begin(), secs.end());
+    std::printf("%8zu %10.4f %14.3f\n", m, secs[secs.size() / 2], 1e6 * secs[secs.size() / 2] / m);
+  }
+  return 0;
+}

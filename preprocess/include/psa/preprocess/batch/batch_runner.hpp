@@ -1,0 +1,70 @@
+#pragma once
+// The batch machinery shared by psa-cluster and psa-fitboxes: shards, worker threads, progress, per-frame
+// failure isolation, and the end-of-run summary. Work is split into units (one frame, or a whole sequence
+// when a stage carries state from frame to frame); units run in parallel, frames of a unit in order.
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "psa/common/progress.hpp"
+#include "psa/data/frame.hpp"
+
+namespace psa::preprocess {
+
+// --shard I/N: unit k belongs to shard I when hash(unit key) mod N == I. Hashing the key (not the position)
+// keeps every frame in the same shard when frames are added to the dataset; the N shards cover every
+// unit exactly once.
+struct Shard {
+  std::uint32_t index = 0;  // I, 0-based
+  std::uint32_t count = 1;  // N
+  // Parses "I/N" with 0 <= I < N; throws psa::UsageError otherwise.
+  static Shard parse(const std::string& text);
+  bool owns(const std::string& unit_key) const;
+};
+
+enum class FrameStatus { done, skipped, failed };
+
+struct FrameOutcome {
+  FrameStatus status = FrameStatus::done;
+  std::string error;                     // for failed frames: the message (names file and frame)
+  std::map<std::string, double> ms;      // stage timings, e.g. {"read": 2.1, "ground": 8.7}
+  nlohmann::json stats = nlohmann::json::object();  // per-frame numbers for the summary (e.g. clusters)
+};
+
+struct BatchOptions {
+  std::string label = "frames";     // progress-line prefix
+  int jobs = 1;                     // worker threads
+  Shard shard;                      // which units this process owns
+  ProgressMode progress = ProgressMode::automatic;
+  bool sequential_units = false;    // true: one unit per sequence (id prefix before '/'), frames in order
+};
+
+struct FrameRecord {
+  std::string id;
+  FrameOutcome outcome;
+};
+
+struct BatchReport {
+  std::vector<FrameRecord> frames;  // in id order, for the frames of this shard
+  std::size_t done = 0, skipped = 0, failed = 0;
+  std::size_t total_in_dataset = 0; // before sharding
+  double wall_s = 0;
+  // Summary as JSON: counts, failed frames with errors, mean/median of every stage timing and stat.
+  nlohmann::json to_json() const;
+  // Human-readable summary lines (stderr).
+  std::string to_text() const;
+};
+
+// `process(frame, worker)` handles one frame; `worker` in [0, jobs) lets the caller keep per-thread state.
+// It may throw: the exception becomes a failed frame and the run goes on. Frames of one unit run in order on
+// one worker; if a frame fails, the rest of its unit still runs.
+using FrameFn = std::function<FrameOutcome(const data::FrameRef& frame, int worker)>;
+BatchReport run_batch(const std::vector<data::FrameRef>& frames, const BatchOptions& options, const FrameFn& process);
+
+// The sequence part of a frame id ("00/000123" -> "00"; ids without '/' -> "").
+std::string sequence_of(const std::string& frame_id);
+
+}  // namespace psa::preprocess

@@ -1,0 +1,59 @@
+#pragma once
+// A static 3-D KD-tree over a point subset, built for the all-points queries HDBSCAN makes (k nearest
+// neighbours of every point, nearest point of another component). Points are copied once into tree order
+// (structure of arrays) so that leaves are contiguous in memory.
+#include <cstdint>
+#include <vector>
+
+namespace psa::preprocess {
+
+class KdTree3 {
+ public:
+  struct Node {
+    float lo[3], hi[3];      // bounding box of the node's points
+    std::uint32_t begin, end;  // range in tree order
+    std::int32_t left = -1, right = -1;  // children; -1 for a leaf
+    bool leaf() const { return left < 0; }
+  };
+
+  // xyz: n points as x0 y0 z0 x1 y1 z1 ...; must be finite (checked by the caller).
+  KdTree3(const float* xyz, std::uint32_t n, std::uint32_t leaf_size = 16);
+
+  std::uint32_t size() const { return static_cast<std::uint32_t>(x_.size()); }
+  const std::vector<Node>& nodes() const { return nodes_; }
+  // Tree-order coordinates and the input index of each tree-order slot.
+  const std::vector<float>& x() const { return x_; }
+  const std::vector<float>& y() const { return y_; }
+  const std::vector<float>& z() const { return z_; }
+  const std::vector<std::uint32_t>& index() const { return index_; }
+
+  // For every point (tree order), the squared distances and tree-order ids of its k nearest points including
+  // itself, ascending by distance. Output arrays have size() * k entries (unfilled slots: inf / UINT32_MAX).
+  void all_knn(int k, std::vector<double>& dist2, std::vector<std::uint32_t>& ids) const;
+
+  // Squared distance from a point to a node's box.
+  static double box_dist2(const Node& nd, double px, double py, double pz) {
+    double d = 0, t;
+    t = px < nd.lo[0] ? nd.lo[0] - px : (px > nd.hi[0] ? px - nd.hi[0] : 0.0);
+    d += t * t;
+    t = py < nd.lo[1] ? nd.lo[1] - py : (py > nd.hi[1] ? py - nd.hi[1] : 0.0);
+    d += t * t;
+    t = pz < nd.lo[2] ? nd.lo[2] - pz : (pz > nd.hi[2] ? pz - nd.hi[2] : 0.0);
+    d += t * t;
+    return d;
+  }
+
+ private:
+  std::int32_t build(std::uint32_t begin, std::uint32_t end, std::uint32_t leaf_size);
+  std::vector<float> x_, y_, z_;
+  std::vector<std::uint32_t> index_;
+  std::vector<Node> nodes_;
+};
+
+// The one distance formula every HDBSCAN stage (and its brute-force test) uses, so results agree bit for bit.
+inline double squared_distance(double ax, double ay, double az, double bx, double by, double bz) {
+  const double dx = ax - bx, dy = ay - by, dz = az - bz;
+  return dx * dx + dy * dy + dz * dz;
+}
+
+}  // namespace psa::preprocess

@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# The project's main job on the bundled synthetic default dataset (README): installs dependencies, builds,
+# generates the default synthetic dataset and runs every pipeline stage that exists in this version.
+# Usage: scripts/demo.sh [OUT_DIR]   (default: datasets/ in the project root, git-ignored)
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$root"
+out="${1:-$root/datasets}"
+bin="$root/build/bin"
+
+bash scripts/setup.sh
+bash scripts/build.sh "$root/build"
+
+echo "== 1. psa-synth: default synthetic dataset (2 sequences x 20 frames, v64) =="
+"$bin/psa-synth" --out "$out/synthetic" --sequences 2 --frames 20 --sensor v64 --seed 1
+
+if [ -x "$bin/psa-cluster" ]; then
+  echo "== 2. psa-cluster: ground segmentation + HDBSCAN =="
+  "$bin/psa-cluster" "$out/synthetic" --out "$out/clusters"
+fi
+if [ -x "$bin/psa-fitboxes" ]; then
+  echo "== 3. psa-fitboxes: filters + L-shape boxes =="
+  "$bin/psa-fitboxes" "$out/synthetic" --clusters "$out/clusters" --out "$out/boxes"
+fi
+if [ -x "$bin/psa-train" ]; then
+  echo "== 4. psa-train: short PSA-SC pretraining =="
+  "$bin/psa-train" --config "$root/trainer/configs/psa-sc-demo.yaml" --dataset "$out/synthetic" \
+    --clusters "$out/clusters" --boxes "$out/boxes" --out "$out/run-psa-sc"
+fi
+echo "demo.sh: done; outputs under $out"

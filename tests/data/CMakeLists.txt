@@ -1,0 +1,9 @@
+psa_add_test(test_data SOURCES
+  test_kitti.cpp test_nuscenes.cpp test_npy.cpp test_waymo.cpp test_ring_sidecar.cpp test_frame.cpp
+  test_dataset.cpp test_learning_map.cpp test_real_frames.cpp
+  LIBS psa_data)
+psa_add_test(test_data_pcl SOURCES test_pcl_formats.cpp LIBS psa_data_pcl)
+
+# Not a test: times read_frame() on the real frames (docs/datasets.md).
+add_executable(bench_read_frames bench_read_frames.cpp)
+target_link_libraries(bench_read_frames PRIVATE psa_data_pcl)
