@@ -31,7 +31,10 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
 # PCL's segmentation component otherwise drags in VTK, Qt and MPI (see build notes).
 set(CMAKE_DISABLE_FIND_PACKAGE_VTK TRUE)
-find_package(PCL 1.13 REQUIRED COMPONENTS common io)
+find_package(PCL 1.13 REQUIRED COMPONENTS common io kdtree search)
+# CGAL adds -frounding-math to its users: link it PRIVATE to the box-fitting code only.
+find_package(CGAL 5.5 REQUIRED)
+include(PsaOpenCV)  # -> psa::opencv
 
 # The project's version and git revision go into every cache header and --version.
 set(PSA_VERSION ${PROJECT_VERSION})
@@ -41,6 +44,12 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 add_subdirectory(common)
 add_subdirectory(data)
 add_subdirectory(preprocess)
+
+option(PSA_BUILD_TRAINER "Build the libtorch trainer" ON)
+if(PSA_BUILD_TRAINER)
+  find_package(Torch REQUIRED)
+  add_subdirectory(trainer)
+endif()
 
 if(PSA_BUILD_TESTS)
   enable_testing()

@@ -2,7 +2,14 @@
 file(GLOB_RECURSE PSA_PREPROCESS_SOURCES CONFIGURE_DEPENDS src/*.cpp)
 add_library(psa_preprocess STATIC ${PSA_PREPROCESS_SOURCES})
 target_include_directories(psa_preprocess PUBLIC include)
-target_link_libraries(psa_preprocess PUBLIC psa_common psa_data Eigen3::Eigen nlohmann_json::nlohmann_json)
+target_link_libraries(psa_preprocess PUBLIC psa_common psa_data Eigen3::Eigen nlohmann_json::nlohmann_json
+  PRIVATE CGAL::CGAL ${PCL_LIBRARIES})
+target_include_directories(psa_preprocess SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+target_compile_definitions(psa_preprocess PRIVATE ${PCL_DEFINITIONS})
 
+# Visualisation (OpenCV) is its own library so the rest of psa_preprocess stays free of it.
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/viz/CMakeLists.txt)
+  add_subdirectory(viz)
+endif()
 add_subdirectory(tools)
 add_subdirectory(bench)

@@ -1,13 +1,13 @@
 #include "psa/common/atomic_file.hpp"
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <atomic>
 #include <cerrno>
 #include <cstring>
-#include <fstream>
-#include <sstream>
+#include <algorithm>
 #include <string>
 
 #include "psa/common/error.hpp"
@@ -84,12 +84,32 @@ void write_file_atomic(const std::filesystem::path& target, const void* data, st
 }
 
 std::string read_file(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error(std::string("cannot open for reading: ") + errno_text(), {path.string(), ""});
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  if (in.bad()) throw Error("read error", {path.string(), ""});
-  return std::move(ss).str();
+  // One read of the exact size: a stringstream copy doubles the cost for large frames, and ifstream happily
+  // "opens" a directory and reads nothing from it.
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) throw Error(std::string("cannot open for reading: ") + errno_text(), {path.string(), ""});
+  struct Closer {
+    int fd;
+    ~Closer() { ::close(fd); }
+  } closer{fd};
+  struct stat st {};
+  if (::fstat(fd, &st) != 0) throw Error(std::string("cannot stat: ") + errno_text(), {path.string(), ""});
+  if (S_ISDIR(st.st_mode)) throw Error("is a directory, not a file", {path.string(), ""});
+  std::string out;
+  if (S_ISREG(st.st_mode)) out.resize(static_cast<std::size_t>(st.st_size));
+  std::size_t got = 0;
+  for (;;) {
+    if (got == out.size()) out.resize(std::max<std::size_t>(4096, out.size() * 2));  // pipes, growing files
+    const ssize_t n = ::read(fd, out.data() + got, out.size() - got);
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      throw Error(std::string("read error: ") + errno_text(), {path.string(), ""});
+    }
+    if (n == 0) break;
+    got += static_cast<std::size_t>(n);
+  }
+  out.resize(got);
+  return out;
 }
 
 bool is_atomic_temp_name(const std::filesystem::path& p) {

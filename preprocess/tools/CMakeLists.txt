@@ -10,3 +10,6 @@ target_link_libraries(psa-cluster PRIVATE psa_preprocess psa_data nlohmann_json:
 if(TARGET psa_data_pcl)
   target_link_libraries(psa-cluster PRIVATE psa_data_pcl)
 endif()
+
+# Box fitting and viewing tools (psa-fitboxes, psa-view).
+include(${CMAKE_CURRENT_SOURCE_DIR}/boxes.cmake OPTIONAL)

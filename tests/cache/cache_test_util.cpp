@@ -97,15 +97,6 @@ std::string error_of(const std::function<void()>& f) {
   return "";
 }
 
-std::string built_tool(const std::string& name) {
-  const fs::path configured = tool(name);
-  if (fs::exists(configured)) return configured.string();
-  std::error_code ec;
-  const fs::path self = fs::read_symlink("/proc/self/exe", ec);
-  if (!ec && fs::exists(self.parent_path() / name)) return (self.parent_path() / name).string();
-  return configured.string();
-}
-
 std::vector<fs::path> temp_files_in(const fs::path& dir) {
   std::vector<fs::path> out;
   for (const auto& e : fs::recursive_directory_iterator(dir))

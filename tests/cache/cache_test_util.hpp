@@ -35,10 +35,6 @@ void reseal(const std::filesystem::path& path);
 // The what() of the psa::Error `f` throws; fails the test (and returns "") if it throws nothing.
 std::string error_of(const std::function<void()>& f);
 
-// A built tool: psa::test::tool(name) when it exists there, else the one beside this test binary
-// (both land in <build>/bin), so the tests do not depend on PSA_BIN_DIR reaching the test's environment.
-std::string built_tool(const std::string& name);
-
 // Files in `dir` whose names mark them as atomic-write temporaries.
 std::vector<std::filesystem::path> temp_files_in(const std::filesystem::path& dir);
 

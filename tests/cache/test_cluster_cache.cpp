@@ -110,6 +110,12 @@ TEST(ClusterCache, FailedWriteLeavesNoFileAndNoTemporary) {
   EXPECT_FALSE(fs::exists(target));
   EXPECT_TRUE(psa::test::temp_files_in(d.path()).empty());
   EXPECT_EQ(std::distance(fs::directory_iterator(d.path()), fs::directory_iterator{}), 1);
+
+  // The temporary is written in full, then the rename onto a directory fails: it must be removed.
+  fs::create_directory(d / "occupied.clu");
+  EXPECT_THROW(write_cluster_cache(d / "occupied.clu", psa::test::sample_labels(8), {}), psa::Error);
+  EXPECT_TRUE(fs::is_directory(d / "occupied.clu"));
+  EXPECT_TRUE(psa::test::temp_files_in(d.path()).empty());
 }
 
 TEST(ClusterCache, LabelOutsideDeclaredClustersIsCaught) {

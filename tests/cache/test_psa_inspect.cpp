@@ -33,7 +33,7 @@ std::string quoted(const fs::path& p) {
 }
 
 psa::test::CommandResult inspect(const std::string& args) {
-  return psa::test::run_command(psa::test::built_tool("psa-inspect") + " " + args);
+  return psa::test::run_command(psa::test::tool("psa-inspect") + " " + args);
 }
 
 struct InspectFixture : ::testing::Test {
@@ -45,7 +45,7 @@ struct InspectFixture : ::testing::Test {
   CacheHeader cluster_header;
 
   void SetUp() override {
-    if (!fs::exists(psa::test::built_tool("psa-inspect"))) GTEST_SKIP() << "psa-inspect not built";
+    if (!fs::exists(psa::test::tool("psa-inspect"))) GTEST_SKIP() << "psa-inspect not built";
     cluster_header = write_cluster_cache(clusters, labels, psa::test::provenance_for(frame));
     Provenance p = psa::test::provenance_for(frame, "fit: closeness");
     p.dependency_hash = content_id(cluster_header);
@@ -227,7 +227,7 @@ TEST(InspectReal, OracleLabelsSurviveCacheAndExportByteForByte) {
   PSA_REQUIRE_REAL_FRAME(frame, "kitti_obj_000008_fov.bin");
   const fs::path oracle = *psa::test::shared_dir() / "reference/oracle/kitti_obj_000008_fov.hdbscan_eps0.25.i32";
   if (!fs::exists(oracle)) GTEST_SKIP() << "oracle labels " << oracle << " not found";
-  if (!fs::exists(psa::test::built_tool("psa-inspect"))) GTEST_SKIP() << "psa-inspect not built";
+  if (!fs::exists(psa::test::tool("psa-inspect"))) GTEST_SKIP() << "psa-inspect not built";
   psa::test::TempDir d;
   Provenance p;
   p.source = psa::file_identity(frame);
@@ -241,7 +241,7 @@ TEST(InspectReal, OracleLabelsSurviveCacheAndExportByteForByte) {
 TEST(InspectReal, GroundTruthBoxesRoundTripThroughJson) {
   PSA_REQUIRE_REAL_FRAME(frame, "kitti_obj_000008_fov.bin");
   PSA_REQUIRE_REAL_FRAME(boxes_json, "kitti_obj_000008_fov.boxes.json");
-  if (!fs::exists(psa::test::built_tool("psa-inspect"))) GTEST_SKIP() << "psa-inspect not built";
+  if (!fs::exists(psa::test::tool("psa-inspect"))) GTEST_SKIP() << "psa-inspect not built";
   const json gt = json::parse(psa::test::read_bytes(boxes_json));
   std::vector<BoxRecord> records;
   for (const json& g : gt["boxes"]) {
@@ -272,7 +272,7 @@ TEST(InspectReal, GroundTruthBoxesRoundTripThroughJson) {
 
 TEST(InspectReal, NuScenesFramePointCountIsChecked) {
   PSA_REQUIRE_REAL_FRAME(frame, "nuscenes_LIDAR_TOP_1532402927647951.pcd.bin");
-  if (!fs::exists(psa::test::built_tool("psa-inspect"))) GTEST_SKIP() << "psa-inspect not built";
+  if (!fs::exists(psa::test::tool("psa-inspect"))) GTEST_SKIP() << "psa-inspect not built";
   psa::test::TempDir d;
   Provenance p;
   p.source = psa::file_identity(frame);

@@ -68,3 +68,14 @@ TEST(AtomicFile, DiskFullGivesErrorAndNoPartialFile) {
     EXPECT_NE(std::string(e.what()).find("/nonexistent/dir/frame.bin"), std::string::npos);
   }
 }
+
+TEST(AtomicFile, ReadFileRejectsDirectoryAndReadsExactly) {
+  psa::test::TempDir d;
+  EXPECT_THROW(psa::read_file(d.path()), psa::Error);
+  std::string big(100000, 'a');
+  big[99999] = 'z';
+  psa::test::write_bytes(d / "f", big);
+  EXPECT_EQ(psa::read_file(d / "f"), big);
+  psa::test::write_bytes(d / "empty", "");
+  EXPECT_EQ(psa::read_file(d / "empty"), "");
+}

@@ -37,8 +37,8 @@ std::vector<float> blobs(unsigned seed, std::size_t n, double grid) {
 
 TEST(Hdbscan, MatchesBruteForceOnRandomSetsWithTies) {
   int checked = 0;
-  for (unsigned seed = 1; seed <= 24; ++seed) {
-    const std::size_t n = 50 + (seed * 97) % 1200;
+  for (unsigned seed = 1; seed <= 25; ++seed) {
+    const std::size_t n = seed == 25 ? 2000 : 40 + (seed * 97) % 700;  // one case at the 2,000-point bound
     const double grid = (seed % 3 == 0) ? 0.0 : (seed % 3 == 1 ? 0.05 : 0.2);  // 0.2 m grid: many duplicates
     const auto xyz = blobs(seed, n, grid);
     HdbscanParams p;
@@ -57,7 +57,7 @@ TEST(Hdbscan, MatchesBruteForceOnRandomSetsWithTies) {
     EXPECT_TRUE(bf::same_partition(fast.labels, ref.labels)) << "seed " << seed << " n " << n;
     ++checked;
   }
-  EXPECT_EQ(checked, 24);
+  EXPECT_EQ(checked, 25);
 }
 
 TEST(Hdbscan, EmptyAndTooFewPoints) {
@@ -98,8 +98,11 @@ TEST(Hdbscan, TwoSeparatedBlobsAndNumbering) {
   ASSERT_EQ(r.num_clusters, 2);
   EXPECT_EQ(r.labels[0], 0);
   EXPECT_EQ(r.labels[1], 1);
-  for (int i = 0; i < 300; ++i)
-    if (r.labels[i] >= 0) EXPECT_EQ(r.labels[i], i % 2);
+  for (int i = 0; i < 300; ++i) {
+    if (r.labels[i] >= 0) {
+      EXPECT_EQ(r.labels[i], i % 2);
+    }
+  }
   EXPECT_EQ(r.cluster_sizes.size(), 2u);
 }
 

@@ -45,7 +45,7 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
   std::vector<std::uint32_t> knn_id;
   tree.all_knn(K, knn_d2, knn_id);
   std::vector<double> core2(N);  // squared core distance per tree slot
-  for (std::uint32_t q = 0; q < N; ++q) core2[q] = knn_d2[std::size_t{q} * K + K - 1];
+  for (std::uint32_t q = 0; q < N; ++q) core2[q] = knn_d2[std::size_t{q} * K];  // heap root = k-th distance
   res.ms_knn = ms_since(t0);
 
   // 2. Boruvka on the complete mutual-reachability graph.
@@ -67,6 +67,10 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
   std::vector<std::uint32_t> comp(N);
   std::vector<std::int64_t> node_comp(nodes.size());
   std::vector<Candidate> best(N);
+  // lower[q]: a lower bound on q's lightest edge to another component. A search bounded by B either finds
+  // q's exact minimum (< B) or proves it is >= B; components only grow, so the bound stays valid in later
+  // rounds and lets most interior points skip their search entirely.
+  std::vector<double> lower(core2);
   std::vector<std::int32_t> stack;
   std::vector<MstEdge> edges;
   edges.reserve(N - 1);
@@ -90,9 +94,9 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
     // Cheap first bounds from the k-nearest-neighbour lists (those edges weigh max(core a, core b)).
     for (std::uint32_t q = 0; q < N; ++q) {
       Candidate& bc = best[comp[q]];
-      for (int j = 1; j < K; ++j) {
+      for (int j = 0; j < K; ++j) {
         const std::uint32_t r = knn_id[std::size_t{q} * K + j];
-        if (comp[r] == comp[q]) continue;
+        if (r == q || comp[r] == comp[q]) continue;
         const double w = std::max({core2[q], core2[r], knn_d2[std::size_t{q} * K + j]});
         if (w < bc.w) bc = {w, q, r};
       }
@@ -100,7 +104,7 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
     for (std::uint32_t q = 0; q < N; ++q) {
       const std::uint32_t c = comp[q];
       Candidate& bc = best[c];
-      if (core2[q] >= bc.w) continue;  // every edge at q weighs at least core(q)
+      if (lower[q] >= bc.w) continue;  // every edge at q weighs at least core(q) and at least lower[q]
       ++res.boruvka_searches;
       const double qx = X[q], qy = Y[q], qz = Z[q];
       stack.clear();
@@ -130,6 +134,7 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
           stack.push_back(nd.right);
         }
       }
+      lower[q] = bc.w;
     }
     std::uint32_t added = 0;
     for (std::uint32_t c = 0; c < N; ++c) {

@@ -77,8 +77,8 @@ void KdTree3::all_knn(int k, std::vector<double>& dist2, std::vector<std::uint32
   if (n == 0) return;
   // Queries are answered a leaf at a time: the tree is walked once per query leaf with the leaf's box and the
   // largest current k-th distance of its points, which amortises the traversal over the leaf's points.
-  // Each query keeps its K best in a max-heap (root = current k-th distance, the pruning threshold), stored
-  // directly in the output arrays; they are sorted at the end.
+  // Each query keeps its K best in a max-heap stored directly in the output arrays: the root (slot 0) is the
+  // k-th distance, which is all HDBSCAN needs from the order.
   std::vector<std::int32_t> stack;
   std::vector<double> d2buf;
   std::vector<std::uint32_t> fill;  // heap size per query of the current leaf
@@ -157,15 +157,6 @@ void KdTree3::all_knn(int k, std::vector<double>& dist2, std::vector<std::uint32
         stack.push_back(nd.left);
         stack.push_back(nd.right);
       }
-    }
-    // Heap -> ascending order (ties among equal distances are left in heap order; the k-th distance itself
-    // does not depend on them).
-    std::vector<std::pair<double, std::uint32_t>> tmp(K);
-    for (std::uint32_t a = 0; a < nq; ++a) {
-      const std::size_t base = std::size_t{L.begin + a} * K;
-      for (std::uint32_t j = 0; j < K; ++j) tmp[j] = {dist2[base + j], ids[base + j]};
-      std::sort(tmp.begin(), tmp.end());
-      for (std::uint32_t j = 0; j < K; ++j) dist2[base + j] = tmp[j].first, ids[base + j] = tmp[j].second;
     }
   }
 }

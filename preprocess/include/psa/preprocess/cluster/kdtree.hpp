@@ -28,7 +28,8 @@ class KdTree3 {
   const std::vector<std::uint32_t>& index() const { return index_; }
 
   // For every point (tree order), the squared distances and tree-order ids of its k nearest points including
-  // itself, ascending by distance. Output arrays have size() * k entries (unfilled slots: inf / UINT32_MAX).
+  // itself, as a max-heap: slot 0 holds the k-th (largest) distance, the others are in no particular order.
+  // Output arrays have size() * k entries (when there are fewer than k points, the rest are inf / UINT32_MAX).
   void all_knn(int k, std::vector<double>& dist2, std::vector<std::uint32_t>& ids) const;
 
   // Squared distance from a point to a node's box.

@@ -1,0 +1,57 @@
+#pragma once
+// Kernel maps: for one convolution, the (input row, output row) pairs of every kernel offset. Built by the
+// coordinate manager once per (input stride, output stride, kernel size, dilation) and shared by every
+// convolution at that level, forward and transposed.
+#include <ATen/core/Tensor.h>
+
+#include <array>
+#include <compare>
+#include <cstdint>
+#include <vector>
+
+#include "psa/trainer/coordinate_index.hpp"
+
+namespace psa::trainer {
+
+struct KernelMapKey {
+  int in_stride = 1;    // tensor stride of the set the map reads from (the finer set for strided maps)
+  int out_stride = 1;   // tensor stride of the set it writes to; a multiple of in_stride
+  int kernel_size = 3;  // taps per axis
+  int dilation = 1;     // spacing of taps, in voxels of the input level
+  auto operator<=>(const KernelMapKey&) const = default;
+};
+
+// Pairs are grouped by kernel offset and sorted by output row within an offset. For a fixed offset every
+// input row and every output row occurs at most once, which lets the gather/scatter kernels split an offset's
+// pairs over threads with no atomics, in either direction.
+struct KernelMap {
+  KernelMapKey key;                        // what the map was built for
+  std::int64_t kernel_volume = 0;          // kernel_size^3 offsets
+  std::int64_t in_rows = 0;                // rows of the input coordinate set
+  std::int64_t out_rows = 0;               // rows of the output coordinate set
+  std::vector<std::int64_t> offset_begin;  // kernel_volume + 1 entries on the host: offset k owns [begin[k], begin[k+1])
+  at::Tensor in_index;                     // [pairs] int64 input rows, on the coordinates' device
+  at::Tensor out_index;                    // [pairs] int64 output rows
+  std::int64_t identity_offset = -1;       // offset whose pairs are (r, r) for every row (submanifold centre), or -1
+
+  std::int64_t pairs() const { return offset_begin.empty() ? 0 : offset_begin.back(); }
+  std::int64_t pairs_at(std::int64_t k) const { return offset_begin[k + 1] - offset_begin[k]; }
+};
+
+// Offset k = (kx * K + ky) * K + kz (x slowest), the element order of a dense conv3d weight [.., kD, kH, kW]
+// with x, y, z as D, H, W. Centred (stride 1, odd K): taps -(K-1)/2 .. (K-1)/2 times dilation. Otherwise
+// (strided): taps 0 .. K-1 times dilation, so output p reads input stride * p + tap, like a dense strided conv.
+std::vector<std::array<std::int64_t, 3>> kernel_offsets(int kernel_size, int dilation, bool centred);
+
+// Builds the map from `in` (the lookup over the input set) for the output set `out_coordinates`; the method
+// is the one `in` was built with. Throws psa::UsageError for a bad key (even kernel at stride 1, stride that
+// is not a multiple, non-positive sizes).
+KernelMap build_kernel_map(const CoordinateIndex& in, const at::Tensor& out_coordinates, const KernelMapKey& key);
+
+namespace detail {
+// The two builders; both return identical pairs in identical order.
+KernelMap build_kernel_map_hash(const CoordinateIndex& in, const at::Tensor& out_coordinates, const KernelMapKey& key);
+KernelMap build_kernel_map_sorted(const CoordinateIndex& in, const at::Tensor& out_coordinates, const KernelMapKey& key);
+}  // namespace detail
+
+}  // namespace psa::trainer
