@@ -12,7 +12,7 @@ bash scripts/setup.sh
 bash scripts/build.sh "$root/build"
 
 echo "== 1. psa-synth: default synthetic dataset (2 sequences x 20 frames, v64) =="
-"$bin/psa-synth" --out "$out/synthetic" --sequences 2 --frames 20 --sensor v64 --seed 1
+"$bin/psa-synth" --out "$out/synthetic" --sequences 2 --frames 20 --sensor v64 --seed 0
 
 if [ -x "$bin/psa-cluster" ]; then
   echo "== 2. psa-cluster: ground segmentation + HDBSCAN =="

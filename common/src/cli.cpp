@@ -53,8 +53,9 @@ int run(CLI::App& app, int argc, char** argv, CommonOptions& opts, const std::fu
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    // --help and --version are "errors" with exit code 0 in CLI11.
-    return app.exit(e);
+    // --help and --version are "errors" with exit code 0 in CLI11; every real parse error is a usage error (2),
+    // whatever CLI11's own code for it.
+    return app.exit(e) == 0 ? 0 : 2;
   }
   try {
     log::set_level(log::parse_level(opts.log_level));

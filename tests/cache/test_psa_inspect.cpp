@@ -205,13 +205,9 @@ TEST_F(InspectFixture, SeveralCachesAreEachReported) {
 }
 
 TEST_F(InspectFixture, UsageErrorsExitTwo) {
-  // CLI11's own parse errors (missing CACHE, non-existent --frame) must not look like a runtime failure.
-  // psa::cli::run currently passes CLI11's codes (105, 106, ...) through instead of mapping them to 2.
-  for (const std::string& args : {std::string(""), quoted(clusters) + " --frame " + quoted(dir / "missing.bin")}) {
-    const int code = inspect(args).exit_code;
-    EXPECT_NE(code, 0) << args;
-    EXPECT_NE(code, 1) << args;
-  }
+  // CLI11's own parse errors (missing CACHE, non-existent --frame) are usage errors: exit code 2.
+  for (const std::string& args : {std::string(""), quoted(clusters) + " --frame " + quoted(dir / "missing.bin")})
+    EXPECT_EQ(inspect(args).exit_code, 2) << args;
   auto r = inspect(quoted(boxes) + " --labels-i32 " + quoted(dir / "x.i32"));
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_TRUE(contains(r.err, "--labels-i32 needs a cluster cache")) << r.err;

@@ -107,7 +107,7 @@ struct Agg {
     double sum = 0;
     for (double x : v) sum += x;
     return {{"mean", v.empty() ? 0.0 : sum / v.size()}, {"median", v.empty() ? 0.0 : v[v.size() / 2]},
-            {"max", v.empty() ? 0.0 : v.back()}, {"total", sum}};
+            {"min", v.empty() ? 0.0 : v.front()}, {"max", v.empty() ? 0.0 : v.back()}, {"total", sum}};
   }
 };
 }  // namespace

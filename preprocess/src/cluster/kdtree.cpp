@@ -50,9 +50,12 @@ std::int32_t KdTree3::build(std::uint32_t begin, std::uint32_t end, std::uint32_
       apply(x_), apply(y_), apply(z_), apply(index_);
       nd.left = build(begin, begin + mid, leaf_size);
       nd.right = build(begin + mid, end, leaf_size);
+      nodes_[nd.left].parent = id;
+      nodes_[nd.right].parent = id;
     }
     // All points identical along every axis (ext == 0): keep one big leaf; nothing can separate them.
   }
+  nd.parent = nodes_[id].parent;
   nodes_[id] = nd;
   return id;
 }
@@ -134,28 +137,41 @@ void KdTree3::all_knn(int k, std::vector<double>& dist2, std::vector<std::uint32
       for (std::uint32_t a = 0; a < nq; ++a) r = std::max(r, thr(a));
       return r;
     };
+    // Start at the query leaf and climb: at each ancestor, search the sibling subtree; stop as soon as every
+    // query's k-th distance is within the ancestor's box (nothing outside can be nearer).
     scan(L);
     double R = bound();
-    stack.clear();
-    stack.push_back(0);
-    while (!stack.empty()) {
-      const std::int32_t id = stack.back();
-      stack.pop_back();
-      if (static_cast<std::size_t>(id) == li) continue;
-      const Node& nd = nodes_[id];
-      if (box_box_dist2(nd, L) > R) continue;
-      if (nd.leaf()) {
-        scan(nd);
-        R = bound();
-        continue;
+    std::int32_t from = static_cast<std::int32_t>(li);
+    for (std::int32_t up = L.parent; up >= 0; from = up, up = nodes_[up].parent) {
+      const Node& A = nodes_[from];
+      bool enclosed = true;
+      for (std::uint32_t a = 0; a < nq && enclosed; ++a) {
+        const std::uint32_t p = L.begin + a;
+        const double in = KdTree3::inner_dist(A, x_[p], y_[p], z_[p]);
+        enclosed = in * in >= thr(a);
       }
-      const double dl = box_box_dist2(nodes_[nd.left], L), dr = box_box_dist2(nodes_[nd.right], L);
-      if (dl <= dr) {
-        stack.push_back(nd.right);
-        stack.push_back(nd.left);
-      } else {
-        stack.push_back(nd.left);
-        stack.push_back(nd.right);
+      if (enclosed) break;
+      const std::int32_t sibling = nodes_[up].left == from ? nodes_[up].right : nodes_[up].left;
+      stack.clear();
+      stack.push_back(sibling);
+      while (!stack.empty()) {
+        const std::int32_t id = stack.back();
+        stack.pop_back();
+        const Node& nd = nodes_[id];
+        if (box_box_dist2(nd, L) > R) continue;
+        if (nd.leaf()) {
+          scan(nd);
+          R = bound();
+          continue;
+        }
+        const double dl = box_box_dist2(nodes_[nd.left], L), dr = box_box_dist2(nodes_[nd.right], L);
+        if (dl <= dr) {
+          stack.push_back(nd.right);
+          stack.push_back(nd.left);
+        } else {
+          stack.push_back(nd.left);
+          stack.push_back(nd.right);
+        }
       }
     }
   }

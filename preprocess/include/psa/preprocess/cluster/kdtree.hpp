@@ -2,6 +2,7 @@
 // A static 3-D KD-tree over a point subset, built for the all-points queries HDBSCAN makes (k nearest
 // neighbours of every point, nearest point of another component). Points are copied once into tree order
 // (structure of arrays) so that leaves are contiguous in memory.
+#include <algorithm>
 #include <cstdint>
 #include <vector>
 
@@ -13,6 +14,7 @@ class KdTree3 {
     float lo[3], hi[3];      // bounding box of the node's points
     std::uint32_t begin, end;  // range in tree order
     std::int32_t left = -1, right = -1;  // children; -1 for a leaf
+    std::int32_t parent = -1;            // -1 for the root
     bool leaf() const { return left < 0; }
   };
 
@@ -31,6 +33,15 @@ class KdTree3 {
   // itself, as a max-heap: slot 0 holds the k-th (largest) distance, the others are in no particular order.
   // Output arrays have size() * k entries (when there are fewer than k points, the rest are inf / UINT32_MAX).
   void all_knn(int k, std::vector<double>& dist2, std::vector<std::uint32_t>& ids) const;
+
+  // Distance from a point inside a node's box to the box's boundary: every point outside the box is at
+  // least this far away, which lets a search that starts at the query's leaf stop climbing early.
+  static double inner_dist(const Node& nd, double px, double py, double pz) {
+    double d = std::min(px - nd.lo[0], nd.hi[0] - px);
+    d = std::min(d, std::min(py - nd.lo[1], nd.hi[1] - py));
+    d = std::min(d, std::min(pz - nd.lo[2], nd.hi[2] - pz));
+    return std::max(d, 0.0);
+  }
 
   // Squared distance from a point to a node's box.
   static double box_dist2(const Node& nd, double px, double py, double pz) {
