@@ -66,13 +66,15 @@ int main(int argc, char** argv) {
     char epsname[16];
     std::snprintf(epsname, sizeof epsname, "%g", eps);
     const auto reflab = read_i32(oracle / (frame + ".hdbscan_eps" + epsname + ".i32"));
-    std::vector<std::uint32_t> subset(ng.begin(), ng.end());
+    // The reference's non-ground points minus the (0,0,0) no-return rows (the Ouster frame has 34102; the
+    // oracle's n_input leaves them out too, as psa-cluster does). A constant z shift (the oracle's -1.6 m for the
+    // Ouster frame) changes no distance.
+    std::vector<std::uint32_t> subset;
+    for (auto i : ng)
+      if (!(fr.cloud.x[i] == 0 && fr.cloud.y[i] == 0 && fr.cloud.z[i] == 0)) subset.push_back(static_cast<std::uint32_t>(i));
     std::vector<float> xyz(3 * subset.size());
-    for (std::size_t k = 0; k < subset.size(); ++k) {
-      // The oracle ran on the frame as given, except the Ouster frame, whose z it shifted by -1.6 m; a
-      // constant shift changes no distance, so the clustering is the same either way.
+    for (std::size_t k = 0; k < subset.size(); ++k)
       xyz[3 * k] = fr.cloud.x[subset[k]], xyz[3 * k + 1] = fr.cloud.y[subset[k]], xyz[3 * k + 2] = fr.cloud.z[subset[k]];
-    }
     preprocess::HdbscanParams p;
     p.cluster_selection_epsilon = eps;
     std::vector<double> secs;
@@ -95,11 +97,13 @@ int main(int argc, char** argv) {
   data::FrameRef ref;
   ref.points = real / "ouster128_000000.bin";
   const auto fr = data::read_frame(ref);
-  const auto ng = read_i32(oracle / "ouster128_000000.nonground.i32");
+  std::vector<std::int32_t> ng;
+  for (auto i : read_i32(oracle / "ouster128_000000.nonground.i32"))
+    if (!(fr.cloud.x[i] == 0 && fr.cloud.y[i] == 0 && fr.cloud.z[i] == 0)) ng.push_back(i);
   std::printf("\nscaling (subsets of the Ouster frame's non-ground points, eps 0.25):\n%8s %10s %14s\n", "points",
               "seconds", "us per point");
   std::mt19937_64 rng(1);
-  std::vector<std::int32_t> pool(ng.begin(), ng.end());
+  std::vector<std::int32_t> pool = ng;
   std::shuffle(pool.begin(), pool.end(), rng);
   for (std::size_t m : {10000u, 50000u, 150000u}) {
     if (m > pool.size()) m = pool.size();
