@@ -17,6 +17,16 @@ using Clock = std::chrono::steady_clock;
 double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
+// Squared distance between two boxes (0 if they overlap).
+double box_box_dist2(const KdTree3::Node& a, const KdTree3::Node& b) {
+  double d = 0;
+  for (int k = 0; k < 3; ++k) {
+    const double t = a.lo[k] > b.hi[k] ? double(a.lo[k]) - b.hi[k] : (b.lo[k] > a.hi[k] ? double(b.lo[k]) - a.hi[k] : 0.0);
+    d += t * t;
+  }
+  return d;
+}
+
 struct Candidate {
   double w = kInf;  // squared mutual-reachability distance
   std::uint32_t a = 0, b = 0;
@@ -101,10 +111,11 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
         if (w < bc.w) bc = {w, q, r};
       }
     }
-    for (std::uint32_t q = 0; q < N; ++q) {
+    // Per-point search, used for leaves whose points belong to several components.
+    auto search_point = [&](std::uint32_t q) {
       const std::uint32_t c = comp[q];
       Candidate& bc = best[c];
-      if (lower[q] >= bc.w) continue;  // every edge at q weighs at least core(q) and at least lower[q]
+      if (lower[q] >= bc.w) return;  // every edge at q weighs at least core(q) and at least lower[q]
       ++res.boruvka_searches;
       const double qx = X[q], qy = Y[q], qz = Z[q];
       stack.clear();
@@ -135,6 +146,56 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
         }
       }
       lower[q] = bc.w;
+    };
+    // Leaves whose points all belong to one component search together: one traversal with the leaf's box
+    // and the smallest lower bound of its active points prunes whole subtrees for all of them at once.
+    std::vector<std::uint32_t> active;
+    for (std::size_t li = 0; li < nodes.size(); ++li) {
+      const auto& L = nodes[li];
+      if (!L.leaf()) continue;
+      if (node_comp[li] < 0) {
+        for (std::uint32_t q = L.begin; q < L.end; ++q) search_point(q);
+        continue;
+      }
+      const auto c = static_cast<std::uint32_t>(node_comp[li]);
+      Candidate& bc = best[c];
+      active.clear();
+      double leaf_lb = kInf;
+      for (std::uint32_t q = L.begin; q < L.end; ++q)
+        if (lower[q] < bc.w) active.push_back(q), leaf_lb = std::min(leaf_lb, lower[q]);
+      if (active.empty()) continue;
+      res.boruvka_searches += active.size();
+      stack.clear();
+      stack.push_back(0);
+      while (!stack.empty()) {
+        const std::int32_t id = stack.back();
+        stack.pop_back();
+        if (node_comp[id] == c) continue;
+        const auto& nd = nodes[id];
+        const double lb = std::max({leaf_lb, node_min_core[id], box_box_dist2(nd, L)});
+        if (lb >= bc.w) continue;
+        if (nd.leaf()) {
+          for (std::uint32_t q : active) {
+            const double qx = X[q], qy = Y[q], qz = Z[q];
+            if (std::max({core2[q], node_min_core[id], KdTree3::box_dist2(nd, qx, qy, qz)}) >= bc.w) continue;
+            for (std::uint32_t i = nd.begin; i < nd.end; ++i) {
+              if (comp[i] == c) continue;
+              const double w = std::max({core2[q], core2[i], squared_distance(qx, qy, qz, X[i], Y[i], Z[i])});
+              if (w < bc.w) bc = {w, q, i};
+            }
+          }
+          continue;
+        }
+        const double dl = box_box_dist2(nodes[nd.left], L), dr = box_box_dist2(nodes[nd.right], L);
+        if (dl <= dr) {
+          stack.push_back(nd.right);
+          stack.push_back(nd.left);
+        } else {
+          stack.push_back(nd.left);
+          stack.push_back(nd.right);
+        }
+      }
+      for (std::uint32_t q : active) lower[q] = bc.w;
     }
     std::uint32_t added = 0;
     for (std::uint32_t c = 0; c < N; ++c) {

@@ -8,6 +8,8 @@
 namespace psa::preprocess {
 
 KdTree3::KdTree3(const float* xyz, std::uint32_t n, std::uint32_t leaf_size) {
+  // Build over an index permutation (input order coordinates stay put), then lay the coordinates out in tree
+  // order once: no per-level copies of the coordinate arrays.
   x_.resize(n), y_.resize(n), z_.resize(n), index_.resize(n);
   for (std::uint32_t i = 0; i < n; ++i) {
     x_[i] = xyz[3 * i], y_[i] = xyz[3 * i + 1], z_[i] = xyz[3 * i + 2];
@@ -15,16 +17,23 @@ KdTree3::KdTree3(const float* xyz, std::uint32_t n, std::uint32_t leaf_size) {
   }
   nodes_.reserve(2 * (n / std::max<std::uint32_t>(leaf_size, 1) + 1));
   if (n > 0) build(0, n, std::max<std::uint32_t>(leaf_size, 1));
+  std::vector<float> t(n);
+  for (auto* v : {&x_, &y_, &z_}) {
+    for (std::uint32_t k = 0; k < n; ++k) t[k] = (*v)[index_[k]];
+    v->swap(t);
+  }
 }
 
 std::int32_t KdTree3::build(std::uint32_t begin, std::uint32_t end, std::uint32_t leaf_size) {
+  // During the build x_, y_, z_ are in input order and index_[begin, end) lists the node's points.
   const auto id = static_cast<std::int32_t>(nodes_.size());
   nodes_.push_back({});
   Node nd;
   nd.begin = begin, nd.end = end;
   nd.lo[0] = nd.lo[1] = nd.lo[2] = std::numeric_limits<float>::max();
   nd.hi[0] = nd.hi[1] = nd.hi[2] = std::numeric_limits<float>::lowest();
-  for (std::uint32_t i = begin; i < end; ++i) {
+  for (std::uint32_t k = begin; k < end; ++k) {
+    const std::uint32_t i = index_[k];
     nd.lo[0] = std::min(nd.lo[0], x_[i]), nd.hi[0] = std::max(nd.hi[0], x_[i]);
     nd.lo[1] = std::min(nd.lo[1], y_[i]), nd.hi[1] = std::max(nd.hi[1], y_[i]);
     nd.lo[2] = std::min(nd.lo[2], z_[i]), nd.hi[2] = std::max(nd.hi[2], z_[i]);
@@ -35,19 +44,9 @@ std::int32_t KdTree3::build(std::uint32_t begin, std::uint32_t end, std::uint32_
     const int dim = ext[0] >= ext[1] ? (ext[0] >= ext[2] ? 0 : 2) : (ext[1] >= ext[2] ? 1 : 2);
     if (ext[dim] > 0) {
       const std::vector<float>& key = dim == 0 ? x_ : (dim == 1 ? y_ : z_);
-      std::vector<std::uint32_t> perm(end - begin);
-      std::iota(perm.begin(), perm.end(), begin);
       const std::uint32_t mid = (end - begin) / 2;
-      std::nth_element(perm.begin(), perm.begin() + mid, perm.end(), [&](std::uint32_t a, std::uint32_t b) {
-        return key[a] < key[b] || (key[a] == key[b] && index_[a] < index_[b]);
-      });
-      auto apply = [&](auto& v) {
-        using T = typename std::decay_t<decltype(v)>::value_type;
-        std::vector<T> tmp(end - begin);
-        for (std::uint32_t k = 0; k < tmp.size(); ++k) tmp[k] = v[perm[k]];
-        std::copy(tmp.begin(), tmp.end(), v.begin() + begin);
-      };
-      apply(x_), apply(y_), apply(z_), apply(index_);
+      std::nth_element(index_.begin() + begin, index_.begin() + begin + mid, index_.begin() + end,
+                       [&](std::uint32_t a, std::uint32_t b) { return key[a] < key[b] || (key[a] == key[b] && a < b); });
       nd.left = build(begin, begin + mid, leaf_size);
       nd.right = build(begin + mid, end, leaf_size);
       nodes_[nd.left].parent = id;
