@@ -1,10 +1,9 @@
 #include "psa/preprocess/boxes/lshape_fit.hpp"
 
-#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
-#include <CGAL/convex_hull_2.h>
-
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 #include <numbers>
 #include <queue>
@@ -15,40 +14,48 @@
 namespace psa::preprocess {
 namespace {
 
-using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
-using Point2 = Kernel::Point_2;
-
-// Eight floats per block: two SSE registers on plain x86-64, one AVX register where enabled. GCC and Clang
-// vector extensions keep the kernel portable C++ while making the data parallelism explicit.
-constexpr int kLanes = 8;
+// Four floats per block (one SSE register; GCC scalarises wider generic vectors without AVX), two blocks per
+// loop step so the accumulations form two independent chains. GCC and Clang vector extensions keep the
+// kernels portable C++ while making the data parallelism explicit.
+constexpr int kLanes = 4;
+constexpr int kStride = 2 * kLanes;  // points per loop step; the point arrays are padded to a multiple
 typedef float Block __attribute__((vector_size(kLanes * sizeof(float))));
 
 // Best-first branch and bound starts from blocks of this many grid angles (speed only; any size gives the
-// same answer). 16 at the reference's 0.1 degree step: 1.6 degree blocks, 57 of them over 0-90 degrees.
-constexpr int kTopBlock = 16;
+// same answer). Measured on SemanticKITTI 00/000000 at the 0.1 degree step: 16 -> 68 angles scored per
+// cluster, 32 -> 43, 64 -> 33, 128 -> 30, 256 -> 30, 1024 -> 33.
+constexpr int kTopBlock = 128;
 
-inline float lane_sum(const Block& v) {
+inline Block vmin(Block a, Block b) { return a < b ? a : b; }
+inline Block vmax(Block a, Block b) { return a > b ? a : b; }
+inline Block vabs(Block a) { return a < 0.f ? -a : a; }
+inline Block splat(float v) { return Block{} + v; }
+
+inline float lane_sum(Block v) {
   float s = 0;
   for (int l = 0; l < kLanes; ++l) s += v[l];
   return s;
 }
 
+// The rectangle edges at one orientation: positions along e1 (p) and e2 (q), plus the other coordinate of
+// the point that defines each edge (its lever arm when the orientation turns; see the closeness bound).
 struct Extremes {
   float pmin, pmax, qmin, qmax;
+  float q_at_pmin, q_at_pmax, p_at_qmin, p_at_qmax;
 };
 
-// Extremes of p = x c + y s and q = y c - x s; the same expressions as the block kernels, so the extreme
-// point's own distance to its edge comes out exactly 0.
+// p = x c + y s and q = y c - x s: the same expressions as the block kernels, so the point that defines an
+// edge comes out at distance exactly 0 from it.
 Extremes extremes_of(const float* x, const float* y, std::size_t n, float c, float s) {
-  Extremes e{std::numeric_limits<float>::infinity(), -std::numeric_limits<float>::infinity(),
-             std::numeric_limits<float>::infinity(), -std::numeric_limits<float>::infinity()};
+  constexpr float inf = std::numeric_limits<float>::infinity();
+  Extremes e{inf, -inf, inf, -inf, 0, 0, 0, 0};
   for (std::size_t i = 0; i < n; ++i) {
     const float p = x[i] * c + y[i] * s;
     const float q = y[i] * c - x[i] * s;
-    e.pmin = std::min(e.pmin, p);
-    e.pmax = std::max(e.pmax, p);
-    e.qmin = std::min(e.qmin, q);
-    e.qmax = std::max(e.qmax, q);
+    if (p < e.pmin) e.pmin = p, e.q_at_pmin = q;
+    if (p > e.pmax) e.pmax = p, e.q_at_pmax = q;
+    if (q < e.qmin) e.qmin = q, e.p_at_qmin = p;
+    if (q > e.qmax) e.qmax = q, e.p_at_qmax = p;
   }
   return e;
 }
@@ -83,15 +90,19 @@ struct LShapeFitter::Impl {
   double step_rad = 0;
   std::vector<float> cos_f, sin_f;  // per grid angle, as the kernels use them
 
-  // Scratch for one fit: centred coordinates in blocks (the last one padded with copies of point 0), each
-  // point's radius about the centre, and the hull vertices.
+  // Scratch for one fit.
   std::size_t n = 0;
-  std::vector<float> xs, ys;          // centred, unpadded (extremes over all points)
-  std::vector<Block> bx, by, br;      // centred, padded
-  Block tail_mask{};                  // 1 for real points of the last block, 0 for padding
-  std::vector<float> hx, hy;          // hull vertices, centred
-  float radius = 0;                   // largest point radius about the centre (R)
+  float centre_x = 0, centre_y = 0;  // midpoint of the points' bounds; coordinates below are relative to it
+  std::vector<Block> bx, by;   // coordinates in blocks, padded to a multiple of kStride with copies of point 0
+  Block mask_a{}, mask_b{};    // 1 for real points, 0 for padding, in the last two blocks
+  std::vector<float> hx, hy;   // convex hull vertices, same coordinates
+  float radius = 0;            // largest distance of a point from the centre, m (scale of rounding errors)
   int evaluations = 0;
+  struct Pt {
+    float x, y;
+  };
+  std::vector<std::uint32_t> candidates;  // hull construction scratch
+  std::vector<Pt> pts, hull;
 
   explicit Impl(const LShapeParams& p) : params(p) {
     params.validate();
@@ -108,102 +119,200 @@ struct LShapeFitter::Impl {
 
   int grid() const { return static_cast<int>(cos_f.size()); }
 
-  void load(std::span<const float> x, std::span<const float> y, double cx, double cy) {
+  // Copies the points about the midpoint of their bounds (which keeps the largest radius, and with it the
+  // rounding margins, small) into the block layout. Returns false if a coordinate is NaN or infinite.
+  bool load(std::span<const float> x, std::span<const float> y) {
     n = x.size();
-    xs.resize(n);
-    ys.resize(n);
+    constexpr float inf = std::numeric_limits<float>::infinity();
+    Block xmin = splat(inf), xmax = splat(-inf), ymin = splat(inf), ymax = splat(-inf), poison{};
+    std::size_t i = 0;
+    for (; i + kLanes <= n; i += kLanes) {
+      Block bxv, byv;
+      std::memcpy(&bxv, x.data() + i, sizeof bxv);
+      std::memcpy(&byv, y.data() + i, sizeof byv);
+      xmin = vmin(xmin, bxv), xmax = vmax(xmax, bxv), ymin = vmin(ymin, byv), ymax = vmax(ymax, byv);
+      poison += (bxv - bxv) + (byv - byv);  // NaN as soon as one coordinate is NaN or infinite
+    }
+    float x0 = inf, x1 = -inf, y0 = inf, y1 = -inf, tail_poison = 0;
+    for (; i < n; ++i) {
+      x0 = std::min(x0, x[i]), x1 = std::max(x1, x[i]), y0 = std::min(y0, y[i]), y1 = std::max(y1, y[i]);
+      tail_poison += (x[i] - x[i]) + (y[i] - y[i]);
+    }
+    for (int l = 0; l < kLanes; ++l) {
+      x0 = std::min(x0, xmin[l]), x1 = std::max(x1, xmax[l]), y0 = std::min(y0, ymin[l]), y1 = std::max(y1, ymax[l]);
+    }
+    if (std::isnan(lane_sum(poison) + tail_poison)) return false;
+    centre_x = static_cast<float>(0.5 * (static_cast<double>(x0) + x1));
+    centre_y = static_cast<float>(0.5 * (static_cast<double>(y0) + y1));
+
+    const std::size_t padded = (n + kStride - 1) / kStride * kStride;
+    bx.resize(padded / kLanes);
+    by.resize(padded / kLanes);
+    float* fx = reinterpret_cast<float*>(bx.data());
+    float* fy = reinterpret_cast<float*>(by.data());
+    for (std::size_t k = 0; k < n; ++k) {
+      fx[k] = x[k] - centre_x;
+      fy[k] = y[k] - centre_y;
+    }
+    for (std::size_t k = n; k < padded; ++k) fx[k] = fx[0], fy[k] = fy[0];
     float r2max = 0;
-    for (std::size_t i = 0; i < n; ++i) {
-      xs[i] = static_cast<float>(x[i] - cx);
-      ys[i] = static_cast<float>(y[i] - cy);
-      r2max = std::max(r2max, xs[i] * xs[i] + ys[i] * ys[i]);
+    for (std::size_t k = 0; k < n; ++k) r2max = std::max(r2max, fx[k] * fx[k] + fy[k] * fy[k]);
+    radius = std::sqrt(r2max);
+    for (int l = 0; l < kLanes; ++l) {
+      mask_a[l] = padded - kStride + l < n ? 1.f : 0.f;
+      mask_b[l] = padded - kLanes + l < n ? 1.f : 0.f;
     }
-    // Slightly inflated so the float square root cannot make the bound's Lipschitz constant too small.
-    radius = std::sqrt(r2max) * (1 + 1e-6f);
-    const std::size_t nb = (n + kLanes - 1) / kLanes;
-    bx.assign(nb, Block{});
-    by.assign(nb, Block{});
-    br.assign(nb, Block{});
-    for (std::size_t i = 0; i < nb * kLanes; ++i) {
-      const std::size_t src = i < n ? i : 0;
-      bx[i / kLanes][i % kLanes] = xs[src];
-      by[i / kLanes][i % kLanes] = ys[src];
-      br[i / kLanes][i % kLanes] = std::sqrt(xs[src] * xs[src] + ys[src] * ys[src]) * (1 + 1e-6f);
-    }
-    for (int l = 0; l < kLanes; ++l) tail_mask[l] = (nb - 1) * kLanes + l < n ? 1.f : 0.f;
+    return true;
   }
 
-  // Returns the number of distinct hull vertices (1 or 2 mean degenerate input).
+  float px(std::size_t i) const { return reinterpret_cast<const float*>(bx.data())[i]; }
+  float py(std::size_t i) const { return reinterpret_cast<const float*>(by.data())[i]; }
+
+  // Convex hull vertices into hx/hy (counter-clockwise, collinear points dropped); returns their number
+  // (1 or 2: all points on one line). Akl-Toussaint first: points strictly inside the octagon of the extreme
+  // points in x, y, x + y and x - y cannot be hull vertices, and dropping them (most of a cluster) is much
+  // cheaper than sorting them. Then Andrew's monotone chain on what is left, with the orientation computed
+  // in double from the float coordinates.
   std::size_t compute_hull() {
-    std::vector<Point2> pts;
-    pts.reserve(n);
-    for (std::size_t i = 0; i < n; ++i) pts.emplace_back(xs[i], ys[i]);
-    std::vector<Point2> hull;
-    CGAL::convex_hull_2(pts.begin(), pts.end(), std::back_inserter(hull));
+    // Per direction (CCW: x, x+y, y, y-x, -x, -x-y, -y, x-y) the largest value and the lowest index having it.
+    typedef int IntBlock __attribute__((vector_size(kLanes * sizeof(int))));
+    Block best[8];
+    IntBlock arg[8];
+    for (int k = 0; k < 8; ++k) best[k] = splat(-std::numeric_limits<float>::infinity()), arg[k] = IntBlock{};
+    IntBlock idx{};
+    for (int l = 0; l < kLanes; ++l) idx[l] = l;
+    const std::size_t nb = bx.size();
+    for (std::size_t b = 0; b < nb; ++b, idx += kLanes) {
+      const Block x = bx[b], y = by[b];
+      const Block v[8] = {x, x + y, y, y - x, -x, -x - y, -y, x - y};
+      for (int k = 0; k < 8; ++k) {
+        const IntBlock m = v[k] > best[k];
+        best[k] = m ? v[k] : best[k];
+        arg[k] = m ? idx : arg[k];
+      }
+    }
+    std::size_t ext[8];
+    for (int k = 0; k < 8; ++k) {
+      float bv = best[k][0];
+      int bi = arg[k][0];
+      for (int l = 1; l < kLanes; ++l)
+        if (best[k][l] > bv || (best[k][l] == bv && arg[k][l] < bi)) bv = best[k][l], bi = arg[k][l];
+      ext[k] = static_cast<std::size_t>(bi) < n ? static_cast<std::size_t>(bi) : 0;
+    }
+    float ax[8], ay[8], ex[8], ey[8];
+    int ne = 0;
+    for (int k = 0; k < 8; ++k) {
+      const std::size_t a = ext[k], c = ext[(k + 1) % 8];
+      if (px(a) == px(c) && py(a) == py(c)) continue;
+      ax[ne] = px(a), ay[ne] = py(a), ex[ne] = px(c) - px(a), ey[ne] = py(c) - py(a);
+      ++ne;
+    }
+    candidates.clear();
+    if (ne < 3) {
+      for (std::size_t i = 0; i < n; ++i) candidates.push_back(static_cast<std::uint32_t>(i));
+    } else {
+      // Inside by more than this (cross-product units, m^2) stays inside despite float rounding.
+      const float margin = 1e-4f * (radius * radius + 1e-6f);
+      for (std::size_t b = 0; b < nb; ++b) {
+        IntBlock inside = IntBlock{} - 1;
+        for (int k = 0; k < ne; ++k) inside &= ex[k] * (by[b] - ay[k]) - ey[k] * (bx[b] - ax[k]) > margin;
+        for (int l = 0; l < kLanes; ++l)
+          if (!inside[l] && b * kLanes + l < n) candidates.push_back(static_cast<std::uint32_t>(b * kLanes + l));
+      }
+    }
+    pts.resize(candidates.size());
+    for (std::size_t i = 0; i < candidates.size(); ++i) pts[i] = {px(candidates[i]), py(candidates[i])};
+    std::sort(pts.begin(), pts.end(), [](const Pt& a, const Pt& c) { return a.x < c.x || (a.x == c.x && a.y < c.y); });
+    pts.erase(std::unique(pts.begin(), pts.end(), [](const Pt& a, const Pt& c) { return a.x == c.x && a.y == c.y; }),
+              pts.end());
+    hull.clear();
+    if (pts.size() <= 2) {
+      hull = pts;
+    } else {
+      // Differences of the float coordinates are exact in double, so only the final products round.
+      auto cross = [](const Pt& o, const Pt& a, const Pt& c) {
+        return (static_cast<double>(a.x) - o.x) * (static_cast<double>(c.y) - o.y) -
+               (static_cast<double>(a.y) - o.y) * (static_cast<double>(c.x) - o.x);
+      };
+      hull.resize(2 * pts.size());
+      std::size_t k = 0;
+      for (std::size_t i = 0; i < pts.size(); ++i) {
+        while (k >= 2 && cross(hull[k - 2], hull[k - 1], pts[i]) <= 0) --k;
+        hull[k++] = pts[i];
+      }
+      for (std::size_t i = pts.size() - 1, lower = k + 1; i-- > 0;) {
+        while (k >= lower && cross(hull[k - 2], hull[k - 1], pts[i]) <= 0) --k;
+        hull[k++] = pts[i];
+      }
+      hull.resize(k - 1);
+    }
     hx.resize(hull.size());
     hy.resize(hull.size());
-    for (std::size_t i = 0; i < hull.size(); ++i) {
-      // The hull points are input points, so these conversions are exact.
-      hx[i] = static_cast<float>(hull[i].x());
-      hy[i] = static_cast<float>(hull[i].y());
-    }
+    for (std::size_t i = 0; i < hull.size(); ++i) hx[i] = hull[i].x, hy[i] = hull[i].y;
     return hull.size();
   }
 
   Extremes extremes(int k, bool all_points) const {
-    return all_points ? extremes_of(xs.data(), ys.data(), n, cos_f[k], sin_f[k])
+    return all_points ? extremes_of(reinterpret_cast<const float*>(bx.data()),
+                                    reinterpret_cast<const float*>(by.data()), n, cos_f[k], sin_f[k])
                       : extremes_of(hx.data(), hy.data(), hx.size(), cos_f[k], sin_f[k]);
   }
 
-  // Closeness score at grid angle k and an upper bound of the score over every angle within `delta` rad.
+  // Closeness score at grid angle k; with kBound also an upper bound of the score at every angle within
+  // `delta` rad of it. Bound: the edge at pmin is defined by some point j at angle k; at an angle k + t the
+  // edge is at most at p_j(t), and p_i(t) - p_j(t) = (p_i - p_j) cos t + (q_i - q_j) sin t, so point i's
+  // distance to that edge is at least d_i cos(delta) - |q_i - q_j| sin(delta); likewise for the other three
+  // edges. `margin` covers float rounding (a few ulp of coordinates up to the radius).
+  template <bool kBound>
   void closeness(int k, double delta, bool all_points, double& score, double& bound) const {
     const float c = cos_f[k], s = sin_f[k];
     const Extremes e = extremes(k, all_points);
-    const Block d0 = Block{} + static_cast<float>(params.d0);
-    const float slope = static_cast<float>(delta);
-    // Float rounding of the distances (a few ulp of values up to R) and of the angle tables.
+    const Block d0 = splat(static_cast<float>(params.d0));
+    const float cos_d = static_cast<float>(std::cos(delta)) * (1 - 1e-6f);
+    const float sin_d = static_cast<float>(std::sin(delta)) * (1 + 1e-6f);
     const float margin = 1e-5f * radius + 1e-7f;
-    Block acc{}, bacc{};
-    const std::size_t nb = bx.size();
-    for (std::size_t b = 0; b < nb; ++b) {
-      const Block p = bx[b] * c + by[b] * s;
-      const Block q = by[b] * c - bx[b] * s;
-      const Block dp1 = p - e.pmin, dp2 = e.pmax - p, dq1 = q - e.qmin, dq2 = e.qmax - q;
-      const Block dp = dp1 < dp2 ? dp1 : dp2;
-      const Block dq = dq1 < dq2 ? dq1 : dq2;
-      const Block d = dp < dq ? dp : dq;
-      Block t = 1.f / (d > d0 ? d : d0);
-      const Block db = d - (br[b] + radius) * slope - margin;
-      Block bt = 1.f / (db > d0 ? db : d0);
-      if (b + 1 == nb) {
-        t *= tail_mask;
-        bt *= tail_mask;
+    Block acc_a{}, acc_b{}, bacc_a{}, bacc_b{};
+    auto accumulate = [&](Block x, Block y, Block mask, Block& acc, Block& bacc) {
+      const Block p = x * c + y * s;
+      const Block q = y * c - x * s;
+      const Block d1 = p - e.pmin, d2 = e.pmax - p, d3 = q - e.qmin, d4 = e.qmax - q;
+      const Block d = vmin(vmin(d1, d2), vmin(d3, d4));
+      acc += mask / vmax(d, d0);
+      if constexpr (kBound) {
+        const Block l1 = d1 * cos_d - vabs(q - e.q_at_pmin) * sin_d;
+        const Block l2 = d2 * cos_d - vabs(q - e.q_at_pmax) * sin_d;
+        const Block l3 = d3 * cos_d - vabs(p - e.p_at_qmin) * sin_d;
+        const Block l4 = d4 * cos_d - vabs(p - e.p_at_qmax) * sin_d;
+        const Block lower = vmin(vmin(l1, l2), vmin(l3, l4)) - margin;
+        bacc += mask / vmax(lower, d0);
       }
-      acc += t;
-      bacc += bt;
+    };
+    const Block one = splat(1.f);
+    const std::size_t nb = bx.size();
+    for (std::size_t b = 0; b + 2 < nb; b += 2) {
+      accumulate(bx[b], by[b], one, acc_a, bacc_a);
+      accumulate(bx[b + 1], by[b + 1], one, acc_b, bacc_b);
     }
-    score = lane_sum(acc);
-    bound = lane_sum(bacc);
+    accumulate(bx[nb - 2], by[nb - 2], mask_a, acc_a, bacc_a);
+    accumulate(bx[nb - 1], by[nb - 1], mask_b, acc_b, bacc_b);
+    score = lane_sum(acc_a + acc_b);
+    bound = kBound ? lane_sum(bacc_a + bacc_b) : score;
   }
 
   double variance(int k, bool all_points) const {
     const float c = cos_f[k], s = sin_f[k];
     const Extremes e = extremes(k, all_points);
     Block n1{}, s1{}, ss1{}, n2{}, s2{}, ss2{};
-    const Block one = Block{} + 1.f, zero{};
+    const Block one = splat(1.f), zero{};
     const std::size_t nb = bx.size();
     for (std::size_t b = 0; b < nb; ++b) {
       const Block p = bx[b] * c + by[b] * s;
       const Block q = by[b] * c - bx[b] * s;
-      const Block dp1 = p - e.pmin, dp2 = e.pmax - p, dq1 = q - e.qmin, dq2 = e.qmax - q;
-      const Block dp = dp1 < dp2 ? dp1 : dp2;
-      const Block dq = dq1 < dq2 ? dq1 : dq2;
+      const Block dp = vmin(p - e.pmin, e.pmax - p);
+      const Block dq = vmin(q - e.qmin, e.qmax - q);
+      const Block mask = b + 2 == nb ? mask_a : (b + 1 == nb ? mask_b : one);
       // Points equally near both edges belong to neither set (the reference's strict comparisons).
-      Block m1 = dp < dq ? one : zero, m2 = dq < dp ? one : zero;
-      if (b + 1 == nb) {
-        m1 *= tail_mask;
-        m2 *= tail_mask;
-      }
+      const Block m1 = (dp < dq ? one : zero) * mask, m2 = (dq < dp ? one : zero) * mask;
       n1 += m1;
       s1 += m1 * dp;
       ss1 += m1 * dp * dp;
@@ -231,14 +340,14 @@ struct LShapeFitter::Impl {
       case LShapeCriterion::variance: return variance(k, all_points);
       case LShapeCriterion::closeness: {
         double s = 0, b = 0;
-        closeness(k, 0.0, all_points, s, b);
+        closeness<false>(k, 0.0, all_points, s, b);
         return s;
       }
     }
     return 0;
   }
 
-  // Best (score, index) with the lowest index among equal scores.
+  // Keeps the best score and, among equal scores, the lowest index (the reference keeps the first maximum).
   static void keep_best(double s, int k, double& best, int& best_k) {
     if (s > best || (s == best && k < best_k)) {
       best = s;
@@ -252,8 +361,8 @@ struct LShapeFitter::Impl {
 
   void search_branch_and_bound(double& best, int& best_k) {
     struct Node {
-      double bound;
-      int lo, hi, centre;
+      double bound;       // no angle in [lo, hi] scores higher
+      int lo, hi, centre;  // grid indices; the centre is already scored
     };
     auto lower_priority = [](const Node& a, const Node& b) {
       return a.bound < b.bound || (a.bound == b.bound && a.lo > b.lo);
@@ -261,18 +370,21 @@ struct LShapeFitter::Impl {
     std::priority_queue<Node, std::vector<Node>, decltype(lower_priority)> open(lower_priority);
     auto visit = [&](int lo, int hi) {
       const int c = lo + (hi - lo) / 2;
-      const double delta = std::max(c - lo, hi - c) * step_rad;
       double s = 0, b = 0;
       ++evaluations;
-      closeness(c, delta, false, s, b);
+      if (lo == hi) {
+        closeness<false>(c, 0.0, false, s, b);
+      } else {
+        closeness<true>(c, std::max(c - lo, hi - c) * step_rad, false, s, b);
+        open.push({b, lo, hi, c});
+      }
       keep_best(s, c, best, best_k);
-      if (lo < hi) open.push({b, lo, hi, c});
     };
     for (int lo = 0; lo < grid(); lo += kTopBlock) visit(lo, std::min(lo + kTopBlock, grid()) - 1);
     while (!open.empty()) {
       const Node node = open.top();
       open.pop();
-      // Every angle of this block scores at most `bound`; strictly below the best cannot win or tie.
+      // Strictly below the best: nothing in the block can win or tie (and nothing left in the queue can).
       if (node.bound < best) break;
       if (node.centre > node.lo) visit(node.lo, node.centre - 1);
       if (node.centre < node.hi) visit(node.centre + 1, node.hi);
@@ -289,30 +401,23 @@ const LShapeParams& LShapeFitter::params() const { return impl_->params; }
 int LShapeFitter::grid_size() const { return impl_->grid(); }
 
 namespace {
-void check_input(std::span<const float> x, std::span<const float> y) {
+void check_sizes(std::span<const float> x, std::span<const float> y) {
   if (x.size() != y.size())
     throw Error("L-shape fit: x has " + std::to_string(x.size()) + " entries, y has " + std::to_string(y.size()));
   if (x.empty()) throw Error("L-shape fit: no points");
-  for (std::size_t i = 0; i < x.size(); ++i)
-    if (!std::isfinite(x[i]) || !std::isfinite(y[i]))
-      throw Error("L-shape fit: point " + std::to_string(i) + " has a non-finite coordinate");
 }
 
-// Midpoint of the axis-aligned bounds: keeps the largest radius (the bound's Lipschitz constant) small.
-void bounds_centre(std::span<const float> x, std::span<const float> y, double& cx, double& cy) {
-  const auto [xmin, xmax] = std::minmax_element(x.begin(), x.end());
-  const auto [ymin, ymax] = std::minmax_element(y.begin(), y.end());
-  cx = 0.5 * (static_cast<double>(*xmin) + *xmax);
-  cy = 0.5 * (static_cast<double>(*ymin) + *ymax);
+[[noreturn]] void throw_nonfinite(std::span<const float> x, std::span<const float> y) {
+  std::size_t i = 0;
+  while (i < x.size() && std::isfinite(x[i]) && std::isfinite(y[i])) ++i;
+  throw Error("L-shape fit: point " + std::to_string(i) + " has a non-finite coordinate");
 }
 }  // namespace
 
 LShapeResult LShapeFitter::fit(std::span<const float> x, std::span<const float> y) {
-  check_input(x, y);
+  check_sizes(x, y);
   Impl& m = *impl_;
-  double cx = 0, cy = 0;
-  bounds_centre(x, y, cx, cy);
-  m.load(x, y, cx, cy);
+  if (!m.load(x, y)) throw_nonfinite(x, y);
   m.evaluations = 0;
   LShapeResult out;
   const std::size_t hull_size = m.compute_hull();
@@ -342,13 +447,11 @@ LShapeResult LShapeFitter::fit(std::span<const float> x, std::span<const float> 
 }
 
 double LShapeFitter::score_at(std::span<const float> x, std::span<const float> y, int index) {
-  check_input(x, y);
+  check_sizes(x, y);
   if (index < 0 || index >= grid_size())
     throw Error("L-shape score_at: index " + std::to_string(index) + " outside the grid of " +
                 std::to_string(grid_size()) + " angles");
-  double cx = 0, cy = 0;
-  bounds_centre(x, y, cx, cy);
-  impl_->load(x, y, cx, cy);
+  if (!impl_->load(x, y)) throw_nonfinite(x, y);
   return impl_->score(index, true);
 }
 

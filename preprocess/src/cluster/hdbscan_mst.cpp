@@ -17,15 +17,6 @@ using Clock = std::chrono::steady_clock;
 double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-// Squared distance between two boxes (0 if they overlap).
-double box_box_dist2(const KdTree3::Node& a, const KdTree3::Node& b) {
-  double d = 0;
-  for (int k = 0; k < 3; ++k) {
-    const double t = a.lo[k] > b.hi[k] ? double(a.lo[k]) - b.hi[k] : (b.lo[k] > a.hi[k] ? double(b.lo[k]) - a.hi[k] : 0.0);
-    d += t * t;
-  }
-  return d;
-}
 
 struct Candidate {
   double w = kInf;  // squared mutual-reachability distance
@@ -137,13 +128,7 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
         }
         const double dl = KdTree3::box_dist2(nodes[nd.left], qx, qy, qz);
         const double dr = KdTree3::box_dist2(nodes[nd.right], qx, qy, qz);
-        if (dl <= dr) {
-          stack.push_back(nd.right);
-          stack.push_back(nd.left);
-        } else {
-          stack.push_back(nd.left);
-          stack.push_back(nd.right);
-        }
+        push_children_nearer_first(stack, nd, dl, dr);
       }
       lower[q] = bc.w;
     };
@@ -172,7 +157,7 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
         stack.pop_back();
         if (node_comp[id] == c) continue;
         const auto& nd = nodes[id];
-        const double lb = std::max({leaf_lb, node_min_core[id], box_box_dist2(nd, L)});
+        const double lb = std::max({leaf_lb, node_min_core[id], KdTree3::box_box_dist2(nd, L)});
         if (lb >= bc.w) continue;
         if (nd.leaf()) {
           for (std::uint32_t q : active) {
@@ -186,14 +171,8 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
           }
           continue;
         }
-        const double dl = box_box_dist2(nodes[nd.left], L), dr = box_box_dist2(nodes[nd.right], L);
-        if (dl <= dr) {
-          stack.push_back(nd.right);
-          stack.push_back(nd.left);
-        } else {
-          stack.push_back(nd.left);
-          stack.push_back(nd.right);
-        }
+        const double dl = KdTree3::box_box_dist2(nodes[nd.left], L), dr = KdTree3::box_box_dist2(nodes[nd.right], L);
+        push_children_nearer_first(stack, nd, dl, dr);
       }
       for (std::uint32_t q : active) lower[q] = bc.w;
     }

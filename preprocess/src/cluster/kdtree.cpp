@@ -59,18 +59,6 @@ std::int32_t KdTree3::build(std::uint32_t begin, std::uint32_t end, std::uint32_
   return id;
 }
 
-namespace {
-// Squared distance between two boxes (0 if they overlap).
-double box_box_dist2(const KdTree3::Node& a, const KdTree3::Node& b) {
-  double d = 0;
-  for (int k = 0; k < 3; ++k) {
-    const double t = a.lo[k] > b.hi[k] ? double(a.lo[k]) - b.hi[k] : (b.lo[k] > a.hi[k] ? double(b.lo[k]) - a.hi[k] : 0.0);
-    d += t * t;
-  }
-  return d;
-}
-}  // namespace
-
 void KdTree3::all_knn(int k, std::vector<double>& dist2, std::vector<std::uint32_t>& ids) const {
   const std::uint32_t n = size();
   const auto K = static_cast<std::uint32_t>(std::max(k, 1));
@@ -157,20 +145,14 @@ void KdTree3::all_knn(int k, std::vector<double>& dist2, std::vector<std::uint32
         const std::int32_t id = stack.back();
         stack.pop_back();
         const Node& nd = nodes_[id];
-        if (box_box_dist2(nd, L) > R) continue;
+        if (KdTree3::box_box_dist2(nd, L) > R) continue;
         if (nd.leaf()) {
           scan(nd);
           R = bound();
           continue;
         }
-        const double dl = box_box_dist2(nodes_[nd.left], L), dr = box_box_dist2(nodes_[nd.right], L);
-        if (dl <= dr) {
-          stack.push_back(nd.right);
-          stack.push_back(nd.left);
-        } else {
-          stack.push_back(nd.left);
-          stack.push_back(nd.right);
-        }
+        const double dl = KdTree3::box_box_dist2(nodes_[nd.left], L), dr = KdTree3::box_box_dist2(nodes_[nd.right], L);
+        push_children_nearer_first(stack, nd, dl, dr);
       }
     }
   }

@@ -43,6 +43,16 @@ class KdTree3 {
     return std::max(d, 0.0);
   }
 
+  // Squared distance between two nodes' boxes (0 if they overlap).
+  static double box_box_dist2(const Node& a, const Node& b) {
+    double d = 0;
+    for (int k = 0; k < 3; ++k) {
+      const double t = a.lo[k] > b.hi[k] ? double(a.lo[k]) - b.hi[k] : (b.lo[k] > a.hi[k] ? double(b.lo[k]) - a.hi[k] : 0.0);
+      d += t * t;
+    }
+    return d;
+  }
+
   // Squared distance from a point to a node's box.
   static double box_dist2(const Node& nd, double px, double py, double pz) {
     double d = 0, t;
@@ -61,6 +71,18 @@ class KdTree3 {
   std::vector<std::uint32_t> index_;
   std::vector<Node> nodes_;
 };
+
+// Depth-first traversal helper: pushes a node's children so that the nearer one (smaller bound) pops first.
+inline void push_children_nearer_first(std::vector<std::int32_t>& stack, const KdTree3::Node& nd, double d_left,
+                                       double d_right) {
+  if (d_left <= d_right) {
+    stack.push_back(nd.right);
+    stack.push_back(nd.left);
+  } else {
+    stack.push_back(nd.left);
+    stack.push_back(nd.right);
+  }
+}
 
 // The one distance formula every HDBSCAN stage (and its brute-force test) uses, so results agree bit for bit.
 inline double squared_distance(double ax, double ay, double az, double bx, double by, double bz) {

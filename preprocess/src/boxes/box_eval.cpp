@@ -1,0 +1,120 @@
+#include "psa/preprocess/boxes/box_eval.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <unordered_map>
+
+#include "psa/preprocess/boxes/bev_iou.hpp"
+
+namespace psa::preprocess {
+namespace fs = std::filesystem;
+namespace {
+
+double wrapped_abs_deg(double a, double b, double period) {
+  double d = std::fmod(a - b, period);
+  if (d < 0) d += period;
+  d = std::min(d, period - d);
+  return d * 180.0 / std::numbers::pi;
+}
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  const std::size_t m = v.size() / 2;
+  return v.size() % 2 ? v[m] : 0.5 * (v[m - 1] + v[m]);
+}
+
+}  // namespace
+
+double yaw_error_mod180_deg(double a, double b) { return wrapped_abs_deg(a, b, std::numbers::pi); }
+double yaw_error_mod90_deg(double a, double b) { return wrapped_abs_deg(a, b, std::numbers::pi / 2); }
+
+std::vector<GtMatch> match_gt_boxes(const PointCloud& cloud, std::span<const std::int32_t> labels,
+                                    std::span<const cache::BoxRecord> boxes, std::span<const data::GtBox> gt,
+                                    const BoxEvalParams& params) {
+  check_per_point_size(labels.size(), cloud.size(), "labels");
+  std::unordered_map<std::int32_t, const cache::BoxRecord*> by_cluster;
+  for (const auto& b : boxes) by_cluster[b.cluster] = &b;
+  std::vector<GtMatch> out;
+  out.reserve(gt.size());
+  for (std::size_t g = 0; g < gt.size(); ++g) {
+    GtMatch m;
+    m.gt_index = g;
+    m.cls = gt[g].name.empty() ? "label_" + std::to_string(gt[g].label) : gt[g].name;
+    const Box3D& box = gt[g].box;
+    // A coarse circle test first: most points are far from any one box.
+    const double reach2 = 0.25 * (box.l * box.l + box.w * box.w) + 1e-6;
+    std::unordered_map<std::int32_t, std::uint64_t> votes;
+    for (std::size_t i = 0; i < cloud.size(); ++i) {
+      const double dx = cloud.x[i] - box.cx, dy = cloud.y[i] - box.cy;
+      if (!(dx * dx + dy * dy <= reach2) || !box.contains(cloud.x[i], cloud.y[i], cloud.z[i])) continue;
+      ++m.gt_points;
+      if (labels[i] >= 0) ++votes[labels[i]];
+    }
+    for (const auto& [cluster, count] : votes)
+      if (count > m.matched_points || (count == m.matched_points && cluster < m.cluster)) {
+        m.cluster = cluster;
+        m.matched_points = count;
+      }
+    const auto it = by_cluster.find(m.cluster);
+    if (m.cluster >= 0 && it != by_cluster.end()) {
+      const cache::BoxRecord& rec = *it->second;
+      m.counted = m.matched_points >= static_cast<std::uint64_t>(std::max(params.min_matched_points, 0));
+      m.accepted = rec.accepted();
+      m.bev_iou = bev_iou(rec.box, box);
+      m.yaw_error_180_deg = yaw_error_mod180_deg(rec.box.yaw, box.yaw);
+      m.yaw_error_90_deg = yaw_error_mod90_deg(rec.box.yaw, box.yaw);
+    }
+    out.push_back(std::move(m));
+  }
+  return out;
+}
+
+std::map<std::string, ClassSummary> summarize_matches(std::span<const GtMatch> matches) {
+  struct Acc {
+    ClassSummary s;
+    std::vector<double> iou, y180, y90;
+  };
+  std::map<std::string, Acc> acc;
+  for (const auto& m : matches) {
+    if (!m.counted) continue;
+    for (const std::string& key : {m.cls, std::string("all")}) {
+      Acc& a = acc[key];
+      ++a.s.objects;
+      a.s.accepted += m.accepted ? 1 : 0;
+      a.iou.push_back(m.bev_iou);
+      a.y180.push_back(m.yaw_error_180_deg);
+      a.y90.push_back(m.yaw_error_90_deg);
+    }
+  }
+  std::map<std::string, ClassSummary> out;
+  for (auto& [k, a] : acc) {
+    a.s.median_iou = median(a.iou);
+    a.s.median_yaw_180_deg = median(a.y180);
+    a.s.median_yaw_90_deg = median(a.y90);
+    out[k] = a.s;
+  }
+  return out;
+}
+
+std::optional<fs::path> gt_boxes_path(const data::FrameRef& frame) {
+  const fs::path& p = frame.points;
+  if (p.parent_path().filename() == "velodyne") {
+    fs::path candidate = p.parent_path().parent_path() / "boxes" / p.filename().replace_extension(".json");
+    if (fs::exists(candidate)) return candidate;
+  }
+  std::string name = p.filename().string();
+  for (const char* ext : {".pcd.bin", ".bin", ".npy", ".pcd", ".ply"}) {
+    const std::string e = ext;
+    if (name.size() > e.size() && name.compare(name.size() - e.size(), e.size(), e) == 0) {
+      name.resize(name.size() - e.size());
+      break;
+    }
+  }
+  fs::path candidate = p.parent_path() / (name + ".boxes.json");
+  if (fs::exists(candidate)) return candidate;
+  return std::nullopt;
+}
+
+}  // namespace psa::preprocess
