@@ -18,7 +18,7 @@ target_compile_definitions(psa_test_support PRIVATE
   PSA_DEFAULT_SHARED_DIR="${PSA_SHARED_DIR}" PSA_DEFAULT_BIN_DIR="${PROJECT_BINARY_DIR}/bin")
 
 # One folder per area; each has its own CMakeLists.txt.
-foreach(area common cache data synth preprocess boxes)
+foreach(area common cache data synth preprocess boxes trainer augment)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()

@@ -231,3 +231,30 @@ TEST(PsaGround, EvaluatesRealFrameAgainstReference) {
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("bad.bin"), std::string::npos) << r.err;
 }
+
+TEST(PsaCluster, StatefulGroundResumesToTheSameCaches) {
+  psa::test::TempDir d;
+  make_dataset(d / "ds", 5, 0);
+  make_dataset(d / "ds", 4, 1);
+  const std::string base = tool("psa-cluster") + " " + (d / "ds").string() + " -q --ground-stateful ";
+  auto r = run_command(base + "--out " + (d / "a").string() + " -j 2");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto full = read_tree(d / "a");
+  ASSERT_EQ(full.size(), 9u);
+  // The state matters: later frames of a sequence get other ground labels than with a fresh estimator.
+  r = run_command(tool("psa-cluster") + " " + (d / "ds").string() + " -q --out " + (d / "s").string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  int differing = 0;
+  for (const char* f : {"00/000002.clu", "00/000003.clu", "00/000004.clu", "01/000001.clu", "01/000003.clu"})
+    differing += psa::cache::read_cluster_cache(d / "s" / f).labels != psa::cache::read_cluster_cache(d / "a" / f).labels;
+  ASSERT_GT(differing, 0) << "stateful and stateless runs agree: the resume check below would prove nothing";
+  // Remove some caches in the middle of each sequence and resume: the estimator must still see the skipped
+  // frames, so the recomputed caches equal the uninterrupted run.
+  fs::remove(d / "a/00/000002.clu");
+  fs::remove(d / "a/00/000003.clu");
+  fs::remove(d / "a/01/000001.clu");
+  r = run_command(base + "--out " + (d / "a").string() + " -j 1 --summary " + (d / "sum.json").string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(read_json(d / "sum.json")["done"], 3);
+  EXPECT_EQ(read_tree(d / "a"), full);
+}
