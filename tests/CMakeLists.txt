@@ -19,6 +19,9 @@ target_compile_definitions(psa_test_support PRIVATE
 
 # One folder per area; each has its own CMakeLists.txt.
 foreach(area common cache data synth preprocess boxes trainer augment)
+  if(area STREQUAL "trainer" AND NOT TARGET psa_trainer)
+    continue()  # -DPSA_BUILD_TRAINER=OFF
+  endif()
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()
