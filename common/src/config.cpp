@@ -193,6 +193,13 @@ void Params::check_unknown(const Tree& tree, const std::vector<std::pair<std::st
   }
 }
 
+void Params::apply_sections(const Tree& tree, const std::vector<std::pair<std::string, Params>>& sections) {
+  std::vector<std::pair<std::string, const Params*>> check;
+  for (const auto& [prefix, p] : sections) check.emplace_back(prefix, &p);
+  check_unknown(tree, check);
+  for (const auto& [prefix, p] : sections) p.apply(tree, prefix);
+}
+
 std::vector<std::string> Params::keys() const {
   std::vector<std::string> out;
   for (const auto& f : fields_) out.push_back(f.key);

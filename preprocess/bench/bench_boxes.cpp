@@ -37,15 +37,21 @@ double median(std::vector<double> v) {
   return v.empty() ? 0 : v[v.size() / 2];
 }
 
+struct Timing {
+  double median_ms = 0, min_ms = 0;
+};
+
+// The machine is shared with other builds: the median says what a run takes here, the minimum what the
+// code takes undisturbed.
 template <class F>
-double median_ms(int runs, F&& f) {
+Timing time_runs(int runs, F&& f) {
   std::vector<double> t;
   for (int r = 0; r < runs; ++r) {
     const auto t0 = Clock::now();
     f();
     t.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
   }
-  return median(t);
+  return {median(t), *std::min_element(t.begin(), t.end())};
 }
 
 struct Cluster {
@@ -72,8 +78,8 @@ int main(int argc, char** argv) {
       {"ouster128_000000", "ouster128_000000.bin"}};
   std::printf("Box fitting, one thread, reference HDBSCAN clusters (eps %s); ms = median of %d runs\n", eps.c_str(), runs);
   std::printf("Python reference (closeness_rectangle, 0.1 deg, 901 angles): 3-35 ms per cluster\n\n");
-  std::printf("%-36s %8s %7s | %-16s %9s %10s %12s %11s\n", "frame", "clusters", "points", "method", "ms/frame",
-              "us/cluster", "ref ms/frame", "angles/clu");
+  std::printf("%-36s %8s %7s | %-16s %9s %7s %10s %12s %11s\n", "frame", "clusters", "points", "method",
+              "ms/frame", "min ms", "us/cluster", "ref ms/frame", "angles/clu");
   int mismatches = 0;
   for (const auto& [name, file] : frames) {
     const fs::path points = real / file, labels_file = oracle / (name + ".hdbscan_eps" + eps + ".i32");
@@ -105,7 +111,7 @@ int main(int argc, char** argv) {
       preprocess::BoxFitParams fp;
       fp.method = method;
       preprocess::BoxFitter fitter(fp);
-      const double ms = median_ms(runs, [&] {
+      const Timing t = time_runs(runs, [&] {
         for (const auto& c : clusters) fitter.fit_rectangle(c.x, c.y);
       });
       std::string angles = "-";
@@ -126,17 +132,25 @@ int main(int argc, char** argv) {
       }
       char ref_text[32] = "-";
       if (method == "lshape-closeness") std::snprintf(ref_text, sizeof ref_text, "%.0f-%.0f", 3 * n, 35 * n);
-      std::printf("%-36s %8zu %7zu | %-16s %9.2f %10.1f %12s %11s\n", name.c_str(), clusters.size(), clustered,
-                  method.c_str(), ms, 1000 * ms / n, ref_text, angles.c_str());
+      std::printf("%-36s %8zu %7zu | %-16s %9.2f %7.2f %10.1f %12s %11s\n", name.c_str(), clusters.size(), clustered,
+                  method.c_str(), t.median_ms, t.min_ms, 1000 * t.median_ms / n, ref_text, angles.c_str());
     }
     // The whole stage as psa-fitboxes runs it (default parameters: lshape-closeness, modest filters).
     preprocess::FrameBoxesParams params;
     preprocess::FrameBoxer boxer(params);
     preprocess::FrameBoxes last;
-    const double stage = median_ms(runs, [&] { last = boxer.run(frame.cloud, labels); });
-    std::printf("%-36s %8zu %7zu | %-16s %9.2f   (group %.2f, ground index %.2f, fit %.2f, filters %.2f; %zu accepted)\n",
-                name.c_str(), last.records.size(), clustered, "whole stage", stage, last.ms_group, last.ms_ground,
-                last.ms_fit, last.ms_filter, last.accepted);
+    std::vector<double> group, ground, fit, filter;
+    const Timing stage = time_runs(runs, [&] {
+      last = boxer.run(frame.cloud, labels);
+      group.push_back(last.ms_group);
+      ground.push_back(last.ms_ground);
+      fit.push_back(last.ms_fit);
+      filter.push_back(last.ms_filter);
+    });
+    std::printf("%-36s %8zu %7zu | %-16s %9.2f %7.2f   medians: group %.2f, ground index %.2f, fit %.2f, filters %.2f; "
+                "%zu accepted\n",
+                name.c_str(), last.records.size(), clustered, "whole stage", stage.median_ms, stage.min_ms,
+                median(group), median(ground), median(fit), median(filter), last.accepted);
   }
   std::printf("\nfast vs exhaustive L-shape search: %d clusters with a different angle\n", mismatches);
   return mismatches == 0 ? 0 : 1;

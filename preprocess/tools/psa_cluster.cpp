@@ -111,14 +111,7 @@ int main(int argc, char** argv) {
     params.ground = preprocess::patchworkpp_preset(ground_preset);
     params.ground_preset = ground_preset;
     preprocess::apply_dataset_defaults(params, data::resolve_frame_format(frames.front()));
-    {
-      auto tree = common.config_tree();
-      auto bound = preprocess::bind_params(params);
-      std::vector<std::pair<std::string, const config::Params*>> check;
-      for (auto& [prefix, p] : bound) check.emplace_back(prefix, &p);
-      config::Params::check_unknown(tree, check);
-      for (auto& [prefix, p] : bound) p.apply(tree, prefix);
-    }
+    config::Params::apply_sections(common.config_tree(), preprocess::bind_params(params));
     if (eps) params.cluster.cluster_selection_epsilon = *eps;
     if (min_cluster_size) params.cluster.min_cluster_size = *min_cluster_size;
     if (sensor_height) params.ground.sensor_height = *sensor_height;

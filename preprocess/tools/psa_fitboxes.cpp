@@ -85,14 +85,7 @@ int main(int argc, char** argv) {
     preprocess::FrameBoxesParams params;
     params.filters = preprocess::cluster_filter_preset(filters);
     params.filter_preset = filters;
-    {
-      auto tree = common.config_tree();
-      auto bound = preprocess::bind_params(params);
-      std::vector<std::pair<std::string, const config::Params*>> check;
-      for (auto& [prefix, p] : bound) check.emplace_back(prefix, &p);
-      config::Params::check_unknown(tree, check);
-      for (auto& [prefix, p] : bound) p.apply(tree, prefix);
-    }
+    config::Params::apply_sections(common.config_tree(), preprocess::bind_params(params));
     if (method) params.fit.method = *method;
     if (z_range) params.fit.z_range = *z_range;
     params.validate();
@@ -161,7 +154,8 @@ int main(int argc, char** argv) {
       }
       o.stats["clusters"] = result.records.size();
       o.stats["accepted"] = result.accepted;
-      for (const auto& [tag, count] : result.tag_counts) o.stats["tag_" + tag] = count;
+      for (const auto& [tag, count] : result.tag_counts)
+        if (tag != cache::kAcceptedTag) o.stats["tag_" + tag] = count;
       if (gt_path) {
         const auto gt = data::read_boxes_json(*gt_path);
         auto matches = preprocess::match_gt_boxes(frame.cloud, clusters.labels, result.records, gt);
@@ -178,9 +172,10 @@ int main(int argc, char** argv) {
     if (!common.quiet || report.failed) std::fputs(report.to_text().c_str(), stderr);
     nlohmann::json eval_json;
     if (eval) {
-      eval_json = summary_json(preprocess::summarize_matches(all_matches));
+      const auto classes = preprocess::summarize_matches(all_matches);
+      eval_json = summary_json(classes);
       if (!common.quiet) {
-        for (const auto& [cls, s] : preprocess::summarize_matches(all_matches))
+        for (const auto& [cls, s] : classes)
           std::fprintf(stderr, "eval %-14s %4zu objects: median BEV IoU %.3f, yaw error %.2f deg (mod 180), %.2f deg (mod 90)\n",
                        cls.c_str(), s.objects, s.median_iou, s.median_yaw_180_deg, s.median_yaw_90_deg);
       }

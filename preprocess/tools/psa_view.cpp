@@ -1,11 +1,11 @@
 // psa-view: bird's-eye PNGs of frames with their clusters, fitted boxes (rejected ones marked) and GT boxes,
 // for tuning the clustering by eye (docs/boxes.md).
-#include <cstdio>
 #include <filesystem>
-#include <optional>
 #include <set>
 #include <sstream>
 #include <string>
+#include <tuple>
+#include <utility>
 #include <vector>
 
 #include "psa/common/cache/box_cache.hpp"

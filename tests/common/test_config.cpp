@@ -98,3 +98,16 @@ TEST(Config, CheckUnknownAcrossSections) {
   t.set("boxes.eps", "3");
   EXPECT_THROW(psa::config::Params::check_unknown(t, {{"ground.", &pa}, {"cluster.", &pb}}), psa::UsageError);
 }
+
+TEST(Config, ApplySections) {
+  Demo a, b;
+  std::vector<std::pair<std::string, psa::config::Params>> sections;
+  sections.emplace_back("ground.", bind(a));
+  sections.emplace_back("cluster.", bind(b));
+  auto t = psa::config::Tree::from_yaml_string("ground:\n  eps: 1\ncluster:\n  eps: 2\n", "x");
+  psa::config::Params::apply_sections(t, sections);
+  EXPECT_DOUBLE_EQ(a.eps, 1);
+  EXPECT_DOUBLE_EQ(b.eps, 2);
+  t.set("boxes.eps", "3");
+  EXPECT_THROW(psa::config::Params::apply_sections(t, sections), psa::UsageError);
+}

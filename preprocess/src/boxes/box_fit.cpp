@@ -36,6 +36,7 @@ LShapeParams BoxFitParams::lshape() const {
   p.angle_step_deg = angle_step_deg;
   p.d0 = d0;
   p.exhaustive = exhaustive;
+  p.tie_break = parse_tie_break(tie_break);
   switch (parse_fit_method(method)) {
     case FitMethod::lshape_area: p.criterion = LShapeCriterion::area; break;
     case FitMethod::lshape_variance: p.criterion = LShapeCriterion::variance; break;
@@ -56,6 +57,7 @@ config::Params bind_params(BoxFitParams& p) {
   b.add_choice("method", &p.method, fit_method_names(), "box fitting method")
       .add("angle_step_deg", &p.angle_step_deg, "degrees between L-shape search angles")
       .add("d0", &p.d0, "m, closeness criterion distance floor")
+      .add_choice("tie_break", &p.tie_break, {"min-area", "first"}, "L-shape ties: smallest rectangle or first angle")
       .add("exhaustive", &p.exhaustive, "L-shape: score every angle the slow way (same result)")
       .add_choice("z_range", &p.z_range, {"cluster", "ground"}, "box bottom: cluster extent or local ground");
   return b;

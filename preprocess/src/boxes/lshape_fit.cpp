@@ -11,12 +11,16 @@
 
 #include "psa/common/error.hpp"
 
+#if defined(__SSE__)
+#include <xmmintrin.h>
+#endif
+
 namespace psa::preprocess {
 namespace {
 
 // Four floats per block (one SSE register; GCC scalarises wider generic vectors without AVX), two blocks per
-// loop step so the accumulations form two independent chains. GCC and Clang vector extensions keep the
-// kernels portable C++ while making the data parallelism explicit.
+// loop step. GCC and Clang vector extensions keep the kernels portable C++ while making the data parallelism
+// explicit.
 constexpr int kLanes = 4;
 constexpr int kStride = 2 * kLanes;  // points per loop step; the point arrays are padded to a multiple
 typedef float Block __attribute__((vector_size(kLanes * sizeof(float))));
@@ -30,6 +34,16 @@ inline Block vmin(Block a, Block b) { return a < b ? a : b; }
 inline Block vmax(Block a, Block b) { return a > b ? a : b; }
 inline Block vabs(Block a) { return a < 0.f ? -a : a; }
 inline Block splat(float v) { return Block{} + v; }
+
+// At least 1 / v (v > 0), for bounds: the SSE reciprocal estimate (relative error <= 1.5 * 2^-12) raised by
+// 2^-10 is several times cheaper than a division; elsewhere the division itself.
+inline Block reciprocal_upper(Block v) {
+#if defined(__SSE__)
+  return _mm_rcp_ps(v) * (1.f + 1.f / 1024);
+#else
+  return 1.f / v;
+#endif
+}
 
 inline float lane_sum(Block v) {
   float s = 0;
@@ -52,10 +66,22 @@ Extremes extremes_of(const float* x, const float* y, std::size_t n, float c, flo
   for (std::size_t i = 0; i < n; ++i) {
     const float p = x[i] * c + y[i] * s;
     const float q = y[i] * c - x[i] * s;
-    if (p < e.pmin) e.pmin = p, e.q_at_pmin = q;
-    if (p > e.pmax) e.pmax = p, e.q_at_pmax = q;
-    if (q < e.qmin) e.qmin = q, e.p_at_qmin = p;
-    if (q > e.qmax) e.qmax = q, e.p_at_qmax = p;
+    if (p < e.pmin) {
+      e.pmin = p;
+      e.q_at_pmin = q;
+    }
+    if (p > e.pmax) {
+      e.pmax = p;
+      e.q_at_pmax = q;
+    }
+    if (q < e.qmin) {
+      e.qmin = q;
+      e.p_at_qmin = p;
+    }
+    if (q > e.qmax) {
+      e.qmax = q;
+      e.p_at_qmax = p;
+    }
   }
   return e;
 }
@@ -69,6 +95,14 @@ std::string criterion_name(LShapeCriterion c) {
     case LShapeCriterion::variance: return "variance";
   }
   return "?";
+}
+
+std::string tie_break_name(LShapeTieBreak t) { return t == LShapeTieBreak::first ? "first" : "min-area"; }
+
+LShapeTieBreak parse_tie_break(const std::string& name) {
+  if (name == "first") return LShapeTieBreak::first;
+  if (name == "min-area") return LShapeTieBreak::min_area;
+  throw UsageError("unknown L-shape tie break '" + name + "' (valid: min-area, first)");
 }
 
 LShapeCriterion parse_criterion(const std::string& name) {
@@ -93,7 +127,8 @@ struct LShapeFitter::Impl {
   // Scratch for one fit.
   std::size_t n = 0;
   float centre_x = 0, centre_y = 0;  // midpoint of the points' bounds; coordinates below are relative to it
-  std::vector<Block> bx, by;   // coordinates in blocks, padded to a multiple of kStride with copies of point 0
+  std::vector<float> xs, ys;   // coordinates, padded to a multiple of kStride with copies of point 0
+  std::vector<Block> bx, by;   // the same in blocks
   Block mask_a{}, mask_b{};    // 1 for real points, 0 for padding, in the last two blocks
   std::vector<float> hx, hy;   // convex hull vertices, same coordinates
   float radius = 0;            // largest distance of a point from the centre, m (scale of rounding errors)
@@ -146,17 +181,19 @@ struct LShapeFitter::Impl {
     centre_y = static_cast<float>(0.5 * (static_cast<double>(y0) + y1));
 
     const std::size_t padded = (n + kStride - 1) / kStride * kStride;
+    xs.resize(padded);
+    ys.resize(padded);
+    for (std::size_t k = 0; k < n; ++k) {
+      xs[k] = x[k] - centre_x;
+      ys[k] = y[k] - centre_y;
+    }
+    for (std::size_t k = n; k < padded; ++k) xs[k] = xs[0], ys[k] = ys[0];
     bx.resize(padded / kLanes);
     by.resize(padded / kLanes);
-    float* fx = reinterpret_cast<float*>(bx.data());
-    float* fy = reinterpret_cast<float*>(by.data());
-    for (std::size_t k = 0; k < n; ++k) {
-      fx[k] = x[k] - centre_x;
-      fy[k] = y[k] - centre_y;
-    }
-    for (std::size_t k = n; k < padded; ++k) fx[k] = fx[0], fy[k] = fy[0];
+    std::memcpy(bx.data(), xs.data(), padded * sizeof(float));
+    std::memcpy(by.data(), ys.data(), padded * sizeof(float));
     float r2max = 0;
-    for (std::size_t k = 0; k < n; ++k) r2max = std::max(r2max, fx[k] * fx[k] + fy[k] * fy[k]);
+    for (std::size_t k = 0; k < n; ++k) r2max = std::max(r2max, xs[k] * xs[k] + ys[k] * ys[k]);
     radius = std::sqrt(r2max);
     for (int l = 0; l < kLanes; ++l) {
       mask_a[l] = padded - kStride + l < n ? 1.f : 0.f;
@@ -165,8 +202,8 @@ struct LShapeFitter::Impl {
     return true;
   }
 
-  float px(std::size_t i) const { return reinterpret_cast<const float*>(bx.data())[i]; }
-  float py(std::size_t i) const { return reinterpret_cast<const float*>(by.data())[i]; }
+  float px(std::size_t i) const { return xs[i]; }
+  float py(std::size_t i) const { return ys[i]; }
 
   // Convex hull vertices into hx/hy (counter-clockwise, collinear points dropped); returns their number
   // (1 or 2: all points on one line). Akl-Toussaint first: points strictly inside the octagon of the extreme
@@ -253,8 +290,7 @@ struct LShapeFitter::Impl {
   }
 
   Extremes extremes(int k, bool all_points) const {
-    return all_points ? extremes_of(reinterpret_cast<const float*>(bx.data()),
-                                    reinterpret_cast<const float*>(by.data()), n, cos_f[k], sin_f[k])
+    return all_points ? extremes_of(xs.data(), ys.data(), n, cos_f[k], sin_f[k])
                       : extremes_of(hx.data(), hy.data(), hx.size(), cos_f[k], sin_f[k]);
   }
 
@@ -268,35 +304,41 @@ struct LShapeFitter::Impl {
     const float c = cos_f[k], s = sin_f[k];
     const Extremes e = extremes(k, all_points);
     const Block d0 = splat(static_cast<float>(params.d0));
+    // d cos(delta) - l sin(delta) = cos(delta) (d - l tan(delta)); rounded so the bound only loosens (a
+    // negative value clamps to d0 whatever the cosine's rounding).
     const float cos_d = static_cast<float>(std::cos(delta)) * (1 - 1e-6f);
-    const float sin_d = static_cast<float>(std::sin(delta)) * (1 + 1e-6f);
+    const float tan_d = static_cast<float>(std::tan(delta)) * (1 + 1e-6f);
     const float margin = 1e-5f * radius + 1e-7f;
-    Block acc_a{}, acc_b{}, bacc_a{}, bacc_b{};
-    auto accumulate = [&](Block x, Block y, Block mask, Block& acc, Block& bacc) {
+    // One accumulator per sum, fed once per pair of blocks: fewer live registers, so nothing spills into a
+    // store-to-load chain.
+    auto terms = [&](Block x, Block y, Block& t, Block& bt) {
       const Block p = x * c + y * s;
       const Block q = y * c - x * s;
       const Block d1 = p - e.pmin, d2 = e.pmax - p, d3 = q - e.qmin, d4 = e.qmax - q;
-      const Block d = vmin(vmin(d1, d2), vmin(d3, d4));
-      acc += mask / vmax(d, d0);
+      t = 1.f / vmax(vmin(vmin(d1, d2), vmin(d3, d4)), d0);
       if constexpr (kBound) {
-        const Block l1 = d1 * cos_d - vabs(q - e.q_at_pmin) * sin_d;
-        const Block l2 = d2 * cos_d - vabs(q - e.q_at_pmax) * sin_d;
-        const Block l3 = d3 * cos_d - vabs(p - e.p_at_qmin) * sin_d;
-        const Block l4 = d4 * cos_d - vabs(p - e.p_at_qmax) * sin_d;
-        const Block lower = vmin(vmin(l1, l2), vmin(l3, l4)) - margin;
-        bacc += mask / vmax(lower, d0);
+        const Block l1 = d1 - vabs(q - e.q_at_pmin) * tan_d;
+        const Block l2 = d2 - vabs(q - e.q_at_pmax) * tan_d;
+        const Block l3 = d3 - vabs(p - e.p_at_qmin) * tan_d;
+        const Block l4 = d4 - vabs(p - e.p_at_qmax) * tan_d;
+        const Block lower = vmin(vmin(l1, l2), vmin(l3, l4)) * cos_d - margin;
+        bt = reciprocal_upper(vmax(lower, d0));
       }
     };
-    const Block one = splat(1.f);
+    Block acc{}, bacc{}, ta, tb, bta{}, btb{};
     const std::size_t nb = bx.size();
     for (std::size_t b = 0; b + 2 < nb; b += 2) {
-      accumulate(bx[b], by[b], one, acc_a, bacc_a);
-      accumulate(bx[b + 1], by[b + 1], one, acc_b, bacc_b);
+      terms(bx[b], by[b], ta, bta);
+      terms(bx[b + 1], by[b + 1], tb, btb);
+      acc += ta + tb;
+      if constexpr (kBound) bacc += bta + btb;
     }
-    accumulate(bx[nb - 2], by[nb - 2], mask_a, acc_a, bacc_a);
-    accumulate(bx[nb - 1], by[nb - 1], mask_b, acc_b, bacc_b);
-    score = lane_sum(acc_a + acc_b);
-    bound = kBound ? lane_sum(bacc_a + bacc_b) : score;
+    terms(bx[nb - 2], by[nb - 2], ta, bta);
+    terms(bx[nb - 1], by[nb - 1], tb, btb);
+    acc += ta * mask_a + tb * mask_b;
+    score = lane_sum(acc);
+    if constexpr (kBound) bacc += bta * mask_a + btb * mask_b;
+    bound = kBound ? lane_sum(bacc) : score;
   }
 
   double variance(int k, bool all_points) const {
@@ -347,19 +389,42 @@ struct LShapeFitter::Impl {
     return 0;
   }
 
-  // Keeps the best score and, among equal scores, the lowest index (the reference keeps the first maximum).
-  static void keep_best(double s, int k, double& best, int& best_k) {
-    if (s > best || (s == best && k < best_k)) {
-      best = s;
-      best_k = k;
+  // The best score so far and every grid index that reached it.
+  struct Best {
+    double score = -std::numeric_limits<double>::infinity();
+    std::vector<int> ties;
+    void offer(double s, int k) {
+      if (s > score) {
+        score = s;
+        ties.assign(1, k);
+      } else if (s == score) {
+        ties.push_back(k);
+      }
     }
+  };
+
+  // Among equal best scores: the lowest index (the reference), or the smallest rectangle and then the
+  // lowest index. Areas within a relative 1e-9 count as equal, so float rounding of the edges cannot decide.
+  int resolve_ties(std::vector<int> ties, bool all_points) const {
+    if (ties.empty()) return 0;  // unreachable with finite input: every score beats -inf
+    std::sort(ties.begin(), ties.end());
+    if (params.tie_break == LShapeTieBreak::first || ties.size() == 1) return ties.front();
+    int best_k = ties.front();
+    double best_area = -area(best_k, all_points);
+    for (std::size_t i = 1; i < ties.size(); ++i) {
+      const double a = -area(ties[i], all_points);
+      if (a < best_area * (1 - 1e-9)) best_area = a, best_k = ties[i];
+    }
+    return best_k;
   }
 
-  void search_all(bool all_points, double& best, int& best_k) {
-    for (int k = 0; k < grid(); ++k) keep_best(score(k, all_points), k, best, best_k);
+  void search_all(bool all_points, Best& best) {
+    for (int k = 0; k < grid(); ++k) best.offer(score(k, all_points), k);
   }
 
-  void search_branch_and_bound(double& best, int& best_k) {
+  // Prunes only blocks whose bound is strictly below the best score, so every angle that ties with the
+  // best is scored too and the tie rule sees the same candidates as the exhaustive search.
+  void search_branch_and_bound(Best& best) {
     struct Node {
       double bound;       // no angle in [lo, hi] scores higher
       int lo, hi, centre;  // grid indices; the centre is already scored
@@ -378,14 +443,14 @@ struct LShapeFitter::Impl {
         closeness<true>(c, std::max(c - lo, hi - c) * step_rad, false, s, b);
         open.push({b, lo, hi, c});
       }
-      keep_best(s, c, best, best_k);
+      best.offer(s, c);
     };
     for (int lo = 0; lo < grid(); lo += kTopBlock) visit(lo, std::min(lo + kTopBlock, grid()) - 1);
     while (!open.empty()) {
       const Node node = open.top();
       open.pop();
       // Strictly below the best: nothing in the block can win or tie (and nothing left in the queue can).
-      if (node.bound < best) break;
+      if (node.bound < best.score) break;
       if (node.centre > node.lo) visit(node.lo, node.centre - 1);
       if (node.centre < node.hi) visit(node.centre + 1, node.hi);
     }
@@ -430,17 +495,18 @@ LShapeResult LShapeFitter::fit(std::span<const float> x, std::span<const float> 
     out.rect = enclosing_rectangle(x, y, angle);
     return out;
   }
-  double best = -std::numeric_limits<double>::infinity();
-  int best_k = std::numeric_limits<int>::max();
+  Impl::Best best;
   if (m.params.exhaustive) {
-    m.search_all(true, best, best_k);
+    m.search_all(true, best);
   } else if (m.params.criterion == LShapeCriterion::closeness) {
-    m.search_branch_and_bound(best, best_k);
+    m.search_branch_and_bound(best);
   } else {
-    m.search_all(false, best, best_k);
+    m.search_all(false, best);
   }
+  const int best_k = m.resolve_ties(best.ties, m.params.exhaustive);
   out.angle_index = best_k;
-  out.score = best;
+  out.score = best.score;
+  out.ties = static_cast<int>(best.ties.size());
   out.evaluations = m.evaluations;
   out.rect = enclosing_rectangle(x, y, best_k * m.step_rad);
   return out;

@@ -59,6 +59,10 @@ class Params {
   // Every key of `tree` must be claimed by one of `params` under its prefix; throws otherwise.
   static void check_unknown(const Tree& tree, const std::vector<std::pair<std::string, const Params*>>& params);
 
+  // Applies `tree` to several sections, each under its key prefix (e.g. {"ground.", ...}); a key that no
+  // section claims is a psa::UsageError listing every valid key.
+  static void apply_sections(const Tree& tree, const std::vector<std::pair<std::string, Params>>& sections);
+
   std::vector<std::string> keys() const;
   // Current values as a YAML mapping (nested by dots), for logging the resolved configuration.
   std::string to_yaml() const;

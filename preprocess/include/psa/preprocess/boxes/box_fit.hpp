@@ -33,6 +33,7 @@ struct BoxFitParams {
   std::string method = "lshape-closeness";  // one of fit_method_names() (reference: closeness_to_edge)
   double angle_step_deg = 0.1;  // L-shape search step, degrees (reference 0.1)
   double d0 = 0.01;             // m, closeness criterion's distance floor (reference 0.01)
+  std::string tie_break = "min-area";  // L-shape ties: "min-area" or "first" (reference); see LShapeTieBreak
   bool exhaustive = false;      // L-shape: score every grid angle the slow way (same result; for checks)
   std::string z_range = "cluster";  // "cluster" (z extent of the points, reference) or "ground" (bottom on the
                                     // local ground)

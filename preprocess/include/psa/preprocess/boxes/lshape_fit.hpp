@@ -1,8 +1,8 @@
 #pragma once
 // Search-based rectangle fitting (Zhang et al., "Efficient L-shape fitting for vehicle detection using laser
 // scanners", IV 2017): try every orientation on a grid over [0, 90] degrees, score the points' distances to
-// the enclosing rectangle's edges with one of three criteria, keep the best orientation (the first one on
-// ties, like the reference code's strict '>'), and return the enclosing rectangle there with l >= w.
+// the enclosing rectangle's edges with one of three criteria, keep the best orientation (ties: see
+// LShapeTieBreak), and return the enclosing rectangle there with l >= w.
 //
 // Fast path (the default), which returns exactly what the exhaustive search returns:
 //   - the rectangle edges at an angle come from the convex hull's vertices (the extreme points of any
@@ -35,10 +35,21 @@ std::string criterion_name(LShapeCriterion c);
 // Inverse of criterion_name; throws psa::UsageError listing the valid names.
 LShapeCriterion parse_criterion(const std::string& name);
 
+// Which of several grid angles with the same best score wins. The closeness criterion saturates at d0, so
+// small or thin clusters (every point within d0 of an edge over a range of angles) tie on a plateau; the
+// reference keeps its first angle, which pulls headings toward 0 degrees by up to half the plateau.
+enum class LShapeTieBreak {
+  min_area,  // the smallest enclosing rectangle among the tied angles, then the lowest angle (default)
+  first,     // the lowest angle (the reference code's strict '>')
+};
+std::string tie_break_name(LShapeTieBreak t);  // "min-area" / "first"
+LShapeTieBreak parse_tie_break(const std::string& name);  // throws psa::UsageError listing the names
+
 struct LShapeParams {
   LShapeCriterion criterion = LShapeCriterion::closeness;  // PSA-SSL reference fit_box (digest §1.2)
   double angle_step_deg = 0.1;  // degrees between tried orientations (reference 0.1; PythonRobotics 1.0)
   double d0 = 0.01;             // m, smallest distance the closeness criterion counts (reference 0.01)
+  LShapeTieBreak tie_break = LShapeTieBreak::min_area;  // see LShapeTieBreak (reference: first)
   bool exhaustive = false;      // true: score every grid angle with edges from all points (the literal
                                 // reference algorithm, for tests); false: the fast path, same result
 
@@ -50,6 +61,7 @@ struct LShapeResult {
   int angle_index = 0;        // chosen grid angle = angle_index * angle_step_deg; -1 for degenerate input
   double score = 0;           // criterion value there (higher is better)
   int evaluations = 0;        // grid angles scored (speed statistic)
+  int ties = 0;               // grid angles that reached the best score (1 = no tie)
   bool degenerate = false;    // collinear or coincident points: the segment was returned
 };
 

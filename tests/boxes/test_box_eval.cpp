@@ -1,0 +1,101 @@
+// Matching GT boxes to clusters, the per-class summary, and where GT box files are found.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+
+#include "psa/common/error.hpp"
+#include "psa/data/boxes_json.hpp"
+#include "psa/preprocess/boxes/box_eval.hpp"
+#include "test_support.hpp"
+
+namespace fs = std::filesystem;
+using namespace psa::preprocess;
+
+namespace {
+
+psa::data::GtBox gt_box(double cx, double cy, double l, double w, double yaw, const std::string& name) {
+  psa::data::GtBox g;
+  g.box.cx = cx, g.box.cy = cy, g.box.cz = -1, g.box.l = l, g.box.w = w, g.box.h = 1.6, g.box.yaw = yaw;
+  g.name = name;
+  g.label = 10;
+  return g;
+}
+
+}  // namespace
+
+TEST(BoxEval, MatchesTheClusterWithMostPointsInside) {
+  psa::PointCloud cloud;
+  std::vector<std::int32_t> labels;
+  // 80 points of cluster 4 and 20 of cluster 7 inside a car box at (10, 0); 30 ground points too.
+  for (int i = 0; i < 80; ++i) cloud.push_back(8.5f + 0.035f * i, -0.5f, -1.f, 0), labels.push_back(4);
+  for (int i = 0; i < 20; ++i) cloud.push_back(11.f, -0.8f + 0.08f * i, -0.5f, 0), labels.push_back(7);
+  for (int i = 0; i < 30; ++i) cloud.push_back(9.f + 0.05f * i, 0.5f, -1.75f, 0), labels.push_back(-2);
+  // A pedestrian box with only 10 points of cluster 9: matched but not counted.
+  for (int i = 0; i < 10; ++i) cloud.push_back(-5.f, 3.f + 0.02f * i, -1.f, 0), labels.push_back(9);
+  std::vector<psa::cache::BoxRecord> boxes(3);
+  boxes[0].cluster = 4, boxes[0].box = gt_box(10, 0, 4, 2, 0.1, "").box;
+  boxes[1].cluster = 7, boxes[1].tag = "floating";
+  boxes[2].cluster = 9, boxes[2].box = gt_box(-5, 3.1, 0.6, 0.5, 0, "").box;
+  const std::vector<psa::data::GtBox> gt{gt_box(10, 0, 4, 2, std::numbers::pi + 0.12, "car"),
+                                         gt_box(-5, 3.1, 0.7, 0.6, 1.0, "pedestrian"), gt_box(40, 40, 2, 2, 0, "")};
+  const auto m = match_gt_boxes(cloud, labels, boxes, gt);
+  ASSERT_EQ(m.size(), 3u);
+  EXPECT_EQ(m[0].cluster, 4);
+  EXPECT_EQ(m[0].gt_points, 130u);
+  EXPECT_EQ(m[0].matched_points, 80u);
+  EXPECT_TRUE(m[0].counted);
+  EXPECT_TRUE(m[0].accepted);
+  EXPECT_NEAR(m[0].yaw_error_180_deg, 0.02 * 180 / std::numbers::pi, 1e-9);
+  EXPECT_GT(m[0].bev_iou, 0.95);
+  EXPECT_EQ(m[1].cluster, 9);
+  EXPECT_FALSE(m[1].counted);
+  EXPECT_EQ(m[2].cluster, -1);
+  EXPECT_EQ(m[2].cls, "label_10");
+  EXPECT_FALSE(m[2].counted);
+
+  const auto s = summarize_matches(m);
+  ASSERT_EQ(s.count("car"), 1u);
+  EXPECT_EQ(s.count("pedestrian"), 0u);
+  EXPECT_EQ(s.at("all").objects, 1u);
+  EXPECT_EQ(s.at("car").accepted, 1u);
+  EXPECT_DOUBLE_EQ(s.at("car").median_iou, m[0].bev_iou);
+  const std::vector<std::int32_t> short_labels(3, 0);
+  EXPECT_THROW(match_gt_boxes(cloud, short_labels, boxes, gt), psa::Error);
+}
+
+TEST(BoxEval, MediansOverObjects) {
+  std::vector<GtMatch> m(4);
+  const double iou[4] = {0.9, 0.5, 0.7, 0.1};
+  for (int i = 0; i < 4; ++i) {
+    m[i].cls = i < 3 ? "car" : "truck";
+    m[i].counted = true;
+    m[i].bev_iou = iou[i];
+    m[i].yaw_error_180_deg = i;
+    m[i].yaw_error_90_deg = 0.5 * i;
+  }
+  const auto s = summarize_matches(m);
+  EXPECT_DOUBLE_EQ(s.at("car").median_iou, 0.7);
+  EXPECT_DOUBLE_EQ(s.at("car").median_yaw_180_deg, 1.0);
+  EXPECT_DOUBLE_EQ(s.at("all").median_iou, 0.6);  // even count: the mean of the middle two
+  EXPECT_DOUBLE_EQ(s.at("all").median_yaw_90_deg, 0.75);
+  EXPECT_EQ(s.at("truck").objects, 1u);
+}
+
+TEST(BoxEval, FindsGtBoxFiles) {
+  psa::test::TempDir d;
+  const fs::path velo = d / "sequences/00/velodyne";
+  fs::create_directories(velo);
+  fs::create_directories(d / "sequences/00/boxes");
+  psa::test::write_bytes(velo / "000003.bin", "");
+  psa::data::FrameRef ref;
+  ref.points = velo / "000003.bin";
+  EXPECT_FALSE(gt_boxes_path(ref).has_value());
+  psa::test::write_bytes(d / "sequences/00/boxes/000003.json", "{\"boxes\": []}");
+  EXPECT_EQ(gt_boxes_path(ref), d / "sequences/00/boxes/000003.json");
+  ref.points = d / "scan_7.pcd.bin";
+  psa::test::write_bytes(d / "scan_7.boxes.json", "{\"boxes\": []}");
+  EXPECT_EQ(gt_boxes_path(ref), d / "scan_7.boxes.json");
+  ref.points = d / "other.bin";
+  EXPECT_FALSE(gt_boxes_path(ref).has_value());
+}
