@@ -16,11 +16,16 @@ echo "== 1. psa-synth: default synthetic dataset (2 sequences x 20 frames, v64) 
 
 if [ -x "$bin/psa-cluster" ]; then
   echo "== 2. psa-cluster: ground segmentation + HDBSCAN =="
-  "$bin/psa-cluster" "$out/synthetic" --out "$out/clusters"
+  "$bin/psa-cluster" "$out/synthetic" --out "$out/clusters" --eval
 fi
 if [ -x "$bin/psa-fitboxes" ]; then
   echo "== 3. psa-fitboxes: filters + L-shape boxes =="
-  "$bin/psa-fitboxes" "$out/synthetic" --clusters "$out/clusters" --out "$out/boxes"
+  "$bin/psa-fitboxes" "$out/synthetic" --clusters "$out/clusters" --out "$out/boxes" --eval
+fi
+if [ -x "$bin/psa-view" ]; then
+  echo "== bird's-eye view of frame 00/000000 (clusters, boxes, GT) =="
+  "$bin/psa-view" "$out/synthetic" --frame 00/000000 --clusters "$out/clusters" --boxes "$out/boxes" \
+    --out "$out/view_00_000000.png"
 fi
 if [ -x "$bin/psa-train" ]; then
   echo "== 4. psa-train: short PSA-SC pretraining =="
