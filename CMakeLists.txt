@@ -48,7 +48,7 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/augment/CMakeLists.txt)
   add_subdirectory(augment)
 endif()
 
-option(PSA_BUILD_TRAINER "Build the libtorch trainer" OFF)
+option(PSA_BUILD_TRAINER "Build the libtorch trainer" ON)
 if(PSA_BUILD_TRAINER)
   find_package(Torch REQUIRED)
   add_subdirectory(trainer)

@@ -6,6 +6,9 @@ set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 start=$(date +%s)
+# libgomp's default spin-waiting makes multi-threaded libtorch code crawl when the cores are shared (seen up to
+# 25x on this 2-core VM); passive waiting costs nothing when they are not.
+export OMP_WAIT_POLICY="${OMP_WAIT_POLICY:-passive}"
 
 bash scripts/setup.sh
 bash scripts/build.sh "$root/build"

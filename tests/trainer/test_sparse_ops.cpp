@@ -1,0 +1,133 @@
+// Pooling against a naive loop (values and gradients, both compute paths) and the feature-wise operators.
+#include <ATen/ATen.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+
+#include "psa/common/error.hpp"
+#include "psa/trainer/pooling.hpp"
+#include "psa/trainer/sparse_features.hpp"
+#include "trainer_test_util.hpp"
+
+namespace psa::trainer {
+namespace {
+
+const auto kDouble = at::TensorOptions().dtype(at::kDouble);
+
+// Naive segment max and the gradient it implies for upstream gradient `r`.
+struct NaivePool {
+  at::Tensor out, grad;
+};
+NaivePool naive_pool(const at::Tensor& x, const std::vector<std::int64_t>& ids, std::int64_t segments, const at::Tensor& r) {
+  const std::int64_t rows = x.size(0), channels = x.size(1);
+  NaivePool p{at::zeros({segments, channels}, kDouble), at::zeros({rows, channels}, kDouble)};
+  auto xa = x.accessor<double, 2>();
+  auto oa = p.out.accessor<double, 2>();
+  auto ga = p.grad.accessor<double, 2>();
+  auto ra = r.accessor<double, 2>();
+  for (std::int64_t s = 0; s < segments; ++s)
+    for (std::int64_t c = 0; c < channels; ++c) {
+      std::int64_t best = -1;
+      for (std::int64_t i = 0; i < rows; ++i)
+        if (ids[static_cast<std::size_t>(i)] == s && (best < 0 || xa[i][c] > xa[best][c])) best = i;
+      if (best < 0) continue;
+      oa[s][c] = xa[best][c];
+      ga[best][c] = ra[s][c];
+    }
+  return p;
+}
+
+TEST(SegmentMaxPool, MatchesANaiveLoopWithSkippedAndEmptySegments) {
+  at::manual_seed(3);
+  const std::int64_t rows = 300, channels = 37, segments = 12;
+  std::mt19937 rng(4);
+  std::vector<std::int64_t> ids(rows);
+  for (auto& id : ids) {
+    id = static_cast<std::int64_t>(rng() % 12) - 1;  // -1 = skipped
+    if (id == 7) id = 8;                              // segment 7 stays empty
+  }
+  const at::Tensor id_tensor = at::from_blob(ids.data(), {rows}, at::kLong).clone();
+  const at::Tensor r = at::randn({segments, channels}, kDouble);
+  for (ComputeBackend backend : {ComputeBackend::cpu_kernels, ComputeBackend::tensor_ops}) {
+    const at::Tensor x = at::randn({rows, channels}, kDouble).requires_grad_();
+    const at::Tensor out = segment_max_pool(x, id_tensor, segments, backend);
+    (out * r).sum().backward();
+    const NaivePool expected = naive_pool(x.detach(), ids, segments, r);
+    EXPECT_TRUE(out.equal(expected.out));
+    EXPECT_TRUE(x.grad().equal(expected.grad));
+    EXPECT_EQ(out[7].abs().sum().item<double>(), 0.0);
+  }
+}
+
+TEST(SegmentMaxPool, GlobalPoolPerScene) {
+  const at::Tensor coords = test_util::random_coordinates(3, 5, 0.4, {-3, 9, 0}, 8);
+  const at::Tensor x = at::randn({coords.size(0), 6}, kDouble);
+  const SparseTensor t(coords, x);
+  const at::Tensor pooled = global_max_pool(t);
+  ASSERT_EQ(pooled.size(0), 3);
+  for (std::int64_t b = 0; b < 3; ++b) {
+    const at::Tensor rows = at::nonzero(coords.select(1, 0).eq(b)).squeeze(1);
+    EXPECT_TRUE(pooled[b].equal(std::get<0>(x.index_select(0, rows).max(0))));
+  }
+}
+
+TEST(SegmentMaxPool, EmptyOneRowAndBadInput) {
+  const at::Tensor none = segment_max_pool(at::zeros({0, 4}, kDouble), at::zeros({0}, at::kLong), 2);
+  EXPECT_TRUE(none.equal(at::zeros({2, 4}, kDouble)));
+  const at::Tensor one = at::tensor({-2.0, 5.0}, kDouble).view({1, 2});
+  EXPECT_TRUE(segment_max_pool(one, at::tensor({0}, at::kLong), 1).equal(one));
+  try {
+    (void)segment_max_pool(at::randn({5, 2}), at::zeros({4}, at::kLong), 1);
+    FAIL() << "expected a size error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("4 entries"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("5 rows"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW((void)segment_max_pool(at::randn({2, 2}), at::tensor({0, 3}, at::kLong), 3), Error);
+  EXPECT_THROW((void)segment_max_pool(at::randn({2}), at::tensor({0, 0}, at::kLong), 1), Error);
+}
+
+TEST(FeatureOps, BatchNormMatchesTheFormulaAndTracksRunningStats) {
+  const at::Tensor coords = test_util::random_coordinates(1, 6, 0.5, {0, 0, 0}, 9);
+  const at::Tensor x = at::randn({coords.size(0), 3}, kDouble) * 4 + 1;
+  const SparseTensor t(coords, x);
+  BatchNormState s{at::full({3}, 2.0, kDouble), at::full({3}, 0.5, kDouble), at::zeros({3}, kDouble), at::ones({3}, kDouble), true, 0.1, 1e-5};
+  const at::Tensor y = batch_norm(t, s).features();
+  const at::Tensor mean = x.mean(0), var = x.var(0, /*unbiased=*/false);
+  EXPECT_LE(test_util::max_abs_diff(y, (x - mean) / at::sqrt(var + 1e-5) * 2 + 0.5), 1e-9);
+  EXPECT_LE(test_util::max_abs_diff(s.running_mean, mean * 0.1), 1e-12);
+  s.training = false;
+  const at::Tensor z = batch_norm(t, s).features();
+  EXPECT_LE(test_util::max_abs_diff(z, (x - s.running_mean) / at::sqrt(s.running_var + 1e-5) * 2 + 0.5), 1e-9);
+  const SparseTensor empty(at::zeros({0, 4}, at::kInt), at::zeros({0, 3}, kDouble));
+  EXPECT_EQ(batch_norm(empty, s).rows(), 0);
+  s.weight = at::ones({4}, kDouble);
+  EXPECT_THROW(batch_norm(t, s), Error);
+}
+
+TEST(FeatureOps, ReluDropoutCatAndAdd) {
+  const at::Tensor coords = test_util::random_coordinates(2, 5, 0.5, {4, 4, 4}, 10);
+  const SparseTensor a(coords, at::randn({coords.size(0), 3}, kDouble));
+  EXPECT_TRUE(relu(a).features().equal(a.features().clamp_min(0)));
+  EXPECT_TRUE(dropout(a, 0.4, false).features().equal(a.features()));
+  EXPECT_TRUE(dropout(a, 1.0, true).features().equal(at::zeros_like(a.features())));
+  const at::Tensor kept = dropout(a, 0.5, true).features();
+  const at::Tensor nonzero = kept.ne(0);
+  EXPECT_LE(test_util::max_abs_diff(kept.masked_select(nonzero), (a.features() * 2).masked_select(nonzero)), 1e-12);
+  EXPECT_THROW(dropout(a, 1.5, true), UsageError);
+
+  const SparseTensor b = a.with_features(at::randn({a.rows(), 2}, kDouble));
+  const SparseTensor c = cat_features({a, b});
+  EXPECT_EQ(c.channels(), 5);
+  EXPECT_TRUE(c.features().narrow(1, 3, 2).equal(b.features()));
+  const SparseTensor other(coords, at::randn({coords.size(0), 2}, kDouble));  // same voxels, another manager
+  EXPECT_THROW(cat_features({a, other}), Error);
+  const SparseTensor coarse(a.manager(), 2, at::randn({a.manager()->rows(2), 3}, kDouble));
+  EXPECT_THROW(cat_features({a, coarse}), Error);
+  EXPECT_TRUE(add_features(a, a).features().equal(a.features() * 2));
+  EXPECT_THROW(add_features(a, b), Error);
+}
+
+}  // namespace
+}  // namespace psa::trainer

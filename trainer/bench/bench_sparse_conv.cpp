@@ -1,0 +1,269 @@
+// Benchmark of the sparse-convolution engine on a real KITTI scan (docs/sparse-engine.md):
+//   - kernel-map build time for both lookup methods (CPU hash, sorted keys + searchsorted);
+//   - one 3^3 submanifold conv, C_in = C_out = C: forward and backward ms and GFLOP/s counted from the kernel
+//     map's real pairs, beside torch::mm's GFLOP/s for the same FLOPs measured in the same run;
+//   - MinkUNet forward and forward+backward on a scan capped at --net-voxels voxels.
+// Every number is the median of --repeats runs after a warm-up. The machine is shared: the load average is
+// printed before and after.
+#include <ATen/ATen.h>
+#include <ATen/Parallel.h>
+#include <torch/csrc/autograd/autograd.h>
+
+#include <CLI/CLI.hpp>
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <functional>
+#include <iostream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "psa/common/atomic_file.hpp"
+#include "psa/common/error.hpp"
+#include "psa/trainer/minkunet.hpp"
+#include "psa/trainer/runtime.hpp"
+#include "psa/trainer/sparse_conv.hpp"
+#include "psa/trainer/voxelize.hpp"
+
+namespace {
+
+using namespace psa::trainer;
+using Clock = std::chrono::steady_clock;
+
+psa::PointCloud read_kitti_bin(const std::string& path) {
+  const std::string bytes = psa::read_file(path);
+  if (bytes.size() % 16 != 0) throw psa::Error("file size " + std::to_string(bytes.size()) + " is not a multiple of 16", {path, ""});
+  psa::PointCloud cloud;
+  const std::size_t n = bytes.size() / 16;
+  cloud.reserve(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    float r[4];
+    std::memcpy(r, bytes.data() + i * 16, 16);
+    cloud.push_back(r[0], r[1], r[2], r[3]);
+  }
+  return cloud;
+}
+
+double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+
+// Median of `repeats` timed runs of `body` after `warmup` untimed ones.
+double median_ms(int repeats, int warmup, const std::function<void()>& body) {
+  for (int i = 0; i < warmup; ++i) body();
+  std::vector<double> t;
+  for (int i = 0; i < repeats; ++i) {
+    const auto t0 = Clock::now();
+    body();
+    t.push_back(ms_since(t0));
+  }
+  std::sort(t.begin(), t.end());
+  return t[t.size() / 2];
+}
+
+std::string load_average() {
+  std::ifstream in("/proc/loadavg");
+  std::string a, b, c;
+  in >> a >> b >> c;
+  return a + " " + b + " " + c;
+}
+
+std::string json_number(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.4g", v);
+  return buf;
+}
+
+// Multiply-add FLOPs of one MinkUNet forward (2 per real pair and channel pair), from the kernel maps the
+// forward pass left in `m`. Mirrors minkunet.cpp's layer list; BN/ReLU/concat are not counted.
+double minkunet_forward_flops(const MinkUNetConfig& c, CoordinateManager& m) {
+  const auto pairs = [&](int in_stride, int out_stride, int k) { return static_cast<double>(m.kernel_map({in_stride, out_stride, k, 1})->pairs()); };
+  const auto& w = c.widths;
+  double f = 0;
+  const auto residual = [&](int stride, int in, int out) {
+    f += 2 * pairs(stride, stride, 3) * (in * out + out * out);
+    if (in != out) f += 2 * pairs(stride, stride, 1) * in * out;
+  };
+  f += 2 * pairs(1, 1, 3) * (c.in_channels * w[0] + w[0] * w[0]);
+  int ch = w[0];
+  for (int i = 0; i < 4; ++i) {
+    const int s = 1 << i;
+    f += 2 * pairs(s, 2 * s, 2) * ch * ch;
+    for (int b = 0; b < c.blocks[static_cast<std::size_t>(i)]; ++b) {
+      residual(2 * s, ch, w[static_cast<std::size_t>(i + 1)]);
+      ch = w[static_cast<std::size_t>(i + 1)];
+    }
+  }
+  for (int i = 0; i < 4; ++i) {
+    const int s = 16 >> (i + 1);  // output stride of up stage i
+    const int out = w[static_cast<std::size_t>(5 + i)], skip = w[static_cast<std::size_t>(3 - i)];
+    f += 2 * pairs(s, 2 * s, 2) * ch * out;
+    ch = out + skip;
+    for (int b = 0; b < c.blocks[static_cast<std::size_t>(4 + i)]; ++b) {
+      residual(s, ch, out);
+      ch = out;
+    }
+  }
+  return f;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Sparse-convolution engine benchmark"};
+  std::string frame = "../shared/data/real/semkitti_00_000000.bin";
+  double voxel = 0.1;
+  int repeats = 7;
+  std::vector<int> channels = {32, 64, 128};
+  std::vector<int> threads = {1, 2};
+  std::int64_t net_voxels = 20000;
+  std::string json_path;
+  std::int64_t chunk_rows = 0;
+  bool default_allocator = false, skip_tensor_ops = false, skip_net = false;
+  app.add_option("--frame", frame, "KITTI .bin scan (float32 x, y, z, intensity)");
+  app.add_option("--voxel", voxel, "voxel size in metres");
+  app.add_option("--repeats", repeats, "timed runs per number (median reported)");
+  app.add_option("--channels", channels, "C_in = C_out values for the single-conv benchmark")->delimiter(',');
+  app.add_option("--threads", threads, "intra-op thread counts to run")->delimiter(',');
+  app.add_option("--net-voxels", net_voxels, "voxel cap for the MinkUNet scan");
+  app.add_option("--json", json_path, "also write the numbers as JSON here");
+  app.add_option("--chunk-rows", chunk_rows, "pairs per CPU-kernel chunk (0 = sized for L2)");
+  app.add_flag("--default-allocator", default_allocator, "leave glibc malloc as it is (fresh tensors page-fault)");
+  app.add_flag("--skip-tensor-ops", skip_tensor_ops, "do not time the device-agnostic tensor-op path");
+  app.add_flag("--skip-net", skip_net, "do not time MinkUNet");
+  CLI11_PARSE(app, argc, argv);
+
+  try {
+    if (!default_allocator) keep_freed_memory_for_reuse();
+    const psa::PointCloud cloud = read_kitti_bin(frame);
+    VoxelizeParams vp;
+    vp.voxel_size = voxel;
+    const Voxelization vox = voxelize(cloud, vp);
+    const VoxelBatch batch = make_voxel_batch({&vox}, at::TensorOptions().dtype(at::kFloat), EngineOptions{KernelMapMethod::automatic, ComputeBackend::automatic, chunk_rows});
+    const at::Tensor coords = batch.tensor.coordinates();
+    const std::int64_t n = vox.voxels();
+
+    std::ostringstream json;
+    json << "{\"frame\": \"" << frame << "\", \"points\": " << cloud.size() << ", \"voxels\": " << n << ", \"voxel_size\": " << voxel
+         << ", \"repeats\": " << repeats << ", \"allocator\": \"" << (default_allocator ? "glibc default" : "keep_freed_memory_for_reuse")
+         << "\", \"load_before\": \"" << load_average() << "\", \"runs\": [";
+    std::printf("frame %s: %zu points -> %lld voxels at %.3g m; load average %s\n", frame.c_str(), cloud.size(), static_cast<long long>(n), voxel,
+                load_average().c_str());
+
+    bool first_run = true;
+    for (int t : threads) {
+      set_compute_threads(t);
+      std::printf("\n== %d thread(s) ==\n", compute_threads());
+      json << (first_run ? "" : ", ") << "{\"threads\": " << t;
+      first_run = false;
+
+      // Kernel-map build: a fresh manager each run, so the stride-1 lookup is built too.
+      const KernelMapKey sub3{1, 1, 3, 1};
+      std::int64_t pairs = 0;
+      json << ", \"kernel_map\": {";
+      for (const auto& [method, name] : {std::pair{KernelMapMethod::cpu_hash, "cpu_hash"}, std::pair{KernelMapMethod::sorted_search, "sorted_search"}}) {
+        const double total = median_ms(repeats, 1, [&] {
+          CoordinateManager m(coords, EngineOptions{method, ComputeBackend::automatic, 0});
+          pairs = m.kernel_map(sub3)->pairs();
+        });
+        CoordinateManager m(coords, EngineOptions{method, ComputeBackend::automatic, 0});
+        const double lookup = median_ms(repeats, 1, [&] { (void)build_coordinate_index(coords, method); });
+        const CoordinateIndex index = build_coordinate_index(coords, method);
+        const double map_only = median_ms(repeats, 1, [&] { (void)build_kernel_map(index, coords, sub3); });
+        std::printf("kernel map 3^3 (%s): %.2f ms total = lookup %.2f ms + map %.2f ms; %lld pairs (%.2f per voxel)\n", name, total, lookup, map_only,
+                    static_cast<long long>(pairs), static_cast<double>(pairs) / static_cast<double>(n));
+        json << (method == KernelMapMethod::cpu_hash ? "" : ", ") << "\"" << name << "\": {\"total_ms\": " << json_number(total)
+             << ", \"lookup_ms\": " << json_number(lookup) << ", \"map_ms\": " << json_number(map_only) << "}";
+      }
+      json << ", \"pairs\": " << pairs << "}, \"conv\": [";
+
+      for (std::size_t ci = 0; ci < channels.size(); ++ci) {
+        const int c = channels[ci];
+        const double flops = 2.0 * static_cast<double>(pairs) * c * c;
+        at::manual_seed(1);
+        const at::Tensor x0 = at::randn({n, c});
+        const at::Tensor w = at::randn({27, c, c}).mul_(0.05).requires_grad_();
+        const at::Tensor x = x0.clone().requires_grad_();
+        const SparseTensor input = batch.tensor.with_features(x);
+        (void)input.manager()->kernel_map(sub3);
+
+        const double fwd = median_ms(repeats, 2, [&] {
+          at::NoGradGuard no_grad;
+          (void)sparse_conv(input, w, {});
+        });
+        const SparseTensor y = sparse_conv(input, w, {});
+        const at::Tensor grad = at::randn({n, c});
+        const double bwd = median_ms(repeats, 2, [&] {
+          (void)torch::autograd::grad({y.features()}, {x, w}, {grad}, /*retain_graph=*/true);
+        });
+        // torch::mm on the same FLOPs: (pairs x C)(C x C) into a reused output.
+        const at::Tensor a = at::randn({pairs, c}), b = at::randn({c, c});
+        at::Tensor out = at::empty({pairs, c});
+        const double mm = median_ms(repeats, 2, [&] { at::mm_out(out, a, b); });
+        double tensor_ops = 0;
+        if (!skip_tensor_ops) {
+          const SparseTensor slow(coords, x0, EngineOptions{KernelMapMethod::cpu_hash, ComputeBackend::tensor_ops, 0});
+          (void)slow.manager()->kernel_map(sub3);
+          tensor_ops = median_ms(std::max(3, repeats / 2), 1, [&] {
+            at::NoGradGuard no_grad;
+            (void)sparse_conv(slow, w, {});
+          });
+        }
+        const double fwd_gflops = flops / fwd / 1e6, bwd_gflops = 2 * flops / bwd / 1e6, mm_gflops = flops / mm / 1e6;
+        std::printf("conv 3^3 C=%3d: forward %7.2f ms (%6.1f GFLOP/s, %3.0f%% of mm)  backward %7.2f ms (%6.1f GFLOP/s)  mm %6.2f ms (%6.1f GFLOP/s)",
+                    c, fwd, fwd_gflops, 100 * fwd_gflops / mm_gflops, bwd, bwd_gflops, mm, mm_gflops);
+        if (!skip_tensor_ops) std::printf("  tensor-op path forward %7.2f ms", tensor_ops);
+        std::printf("\n");
+        json << (ci ? ", " : "") << "{\"channels\": " << c << ", \"forward_ms\": " << json_number(fwd) << ", \"forward_gflops\": " << json_number(fwd_gflops)
+             << ", \"backward_ms\": " << json_number(bwd) << ", \"backward_gflops\": " << json_number(bwd_gflops) << ", \"mm_ms\": " << json_number(mm)
+             << ", \"mm_gflops\": " << json_number(mm_gflops) << ", \"forward_fraction_of_mm\": " << json_number(fwd_gflops / mm_gflops)
+             << ", \"tensor_ops_forward_ms\": " << json_number(tensor_ops) << "}";
+      }
+      json << "]";
+
+      if (!skip_net) {
+        VoxelizeParams capped = vp;
+        capped.max_voxels = net_voxels;
+        const Voxelization small = voxelize(cloud, capped);
+        MinkUNet net(MinkUNetConfig::reference());
+        net->train();
+        double forward_ms = 0, step_ms = 0;
+        forward_ms = median_ms(std::max(3, repeats / 2), 1, [&] {
+          at::NoGradGuard no_grad;
+          const VoxelBatch b = make_voxel_batch({&small}, at::TensorOptions().dtype(at::kFloat));
+          (void)net->forward(b.tensor);
+        });
+        step_ms = median_ms(std::max(3, repeats / 2), 1, [&] {
+          const VoxelBatch b = make_voxel_batch({&small}, at::TensorOptions().dtype(at::kFloat));
+          const SparseTensor out = net->forward(b.tensor);
+          out.features().square().mean().backward();
+        });
+        const VoxelBatch probe = make_voxel_batch({&small}, at::TensorOptions().dtype(at::kFloat));
+        {
+          at::NoGradGuard no_grad;
+          (void)net->forward(probe.tensor);
+        }
+        const double gflop = minkunet_forward_flops(net->config(), *probe.tensor.manager()) / 1e9;
+        std::printf("MinkUNet (%.2f M params) on %lld voxels (%.1f GFLOP forward): forward %.1f ms (%.1f GFLOP/s), forward+backward %.1f ms (%.1f GFLOP/s); "
+                    "coordinate levels and kernel maps included\n",
+                    static_cast<double>(net->parameter_count()) / 1e6, static_cast<long long>(small.voxels()), gflop, forward_ms, gflop / forward_ms * 1e3,
+                    step_ms, 3 * gflop / step_ms * 1e3);
+        std::printf("  levels (stride: voxels, 3^3 pairs per voxel):");
+        for (int s = 1; s <= 16; s *= 2)
+          std::printf(" %d: %lld, %.2f;", s, static_cast<long long>(probe.tensor.manager()->rows(s)),
+                      static_cast<double>(probe.tensor.manager()->kernel_map({s, s, 3, 1})->pairs()) / static_cast<double>(probe.tensor.manager()->rows(s)));
+        std::printf("\n");
+        json << ", \"minkunet\": {\"voxels\": " << small.voxels() << ", \"forward_gflop\": " << json_number(gflop)
+             << ", \"forward_ms\": " << json_number(forward_ms) << ", \"forward_backward_ms\": " << json_number(step_ms) << "}";
+      }
+      json << "}";
+    }
+    json << "], \"load_after\": \"" << load_average() << "\"}\n";
+    std::printf("\nload average after: %s\n", load_average().c_str());
+    if (!json_path.empty()) psa::write_file_atomic(json_path, json.str());
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "bench_sparse_conv: error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

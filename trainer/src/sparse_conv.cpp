@@ -1,0 +1,330 @@
+// The convolution operator: a custom autograd Function over a kernel map with two compute paths.
+//
+// CPU kernels: the rows being written are cut into tasks of contiguous rows; a thread takes a task and, offset
+// by offset, the pairs that write into its rows (binary search: pairs are sorted by written row within an
+// offset). It cuts them into chunks small enough for the gathered rows and the GEMM product to stay in L2,
+// gathers a chunk, runs torch::mm on it and adds the product into its rows. No two tasks write one row, so
+// there are no atomics; one parallel region per call (not per offset) and tasks taken from a shared counter
+// keep two threads useful on a shared machine. The centre tap of a submanifold map (pairs (r, r) for every
+// row) is one plain mm.
+//
+// Tensor ops: index_select -> mm -> index_add_ per offset. Slow on CPU in torch 1.13 (index_add_ is a serial
+// loop) but device-agnostic, which makes it the CUDA path until issue 11 adds CUDA gather/scatter kernels.
+#include "psa/trainer/sparse_conv.hpp"
+
+#include <ATen/Dispatch.h>
+#include <ATen/Parallel.h>
+#include <ATen/ops/addmm.h>
+#include <ATen/ops/from_blob.h>
+#include <ATen/ops/mm.h>
+#include <ATen/ops/zeros.h>
+#include <sys/mman.h>
+#include <torch/csrc/autograd/custom_function.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+
+#include "psa/common/error.hpp"
+
+namespace psa::trainer {
+
+namespace {
+
+// Per-thread scratch memory that only grows: fresh pages cost about 10 us each to fault in on our VMs, so
+// reusing them is what makes the gathers cheap.
+class Scratch {
+ public:
+  ~Scratch() { std::free(data_); }
+  template <typename T>
+  T* get(std::int64_t elements) {
+    const auto bytes = static_cast<std::size_t>(elements) * sizeof(T);
+    if (bytes > capacity_) {
+      std::free(data_);
+      constexpr std::size_t kHugePage = std::size_t{2} << 20;
+      capacity_ = (bytes + kHugePage - 1) / kHugePage * kHugePage;
+      data_ = std::aligned_alloc(kHugePage, capacity_);
+      if (!data_) throw Error("cannot allocate " + std::to_string(capacity_) + " bytes of convolution scratch memory");
+      ::madvise(data_, capacity_, MADV_HUGEPAGE);
+    }
+    return static_cast<T*>(data_);
+  }
+
+ private:
+  void* data_ = nullptr;
+  std::size_t capacity_ = 0;
+};
+
+thread_local Scratch tls_gather_a, tls_gather_b, tls_product;
+
+// Rows per chunk: the gathered input and the product of one chunk take about half of a 1 MiB L2.
+std::int64_t chunk_rows_for(std::int64_t requested, std::int64_t cin, std::int64_t cout, std::size_t element) {
+  if (requested > 0) return requested;
+  const auto rows = static_cast<std::int64_t>((std::size_t{512} << 10) / (static_cast<std::size_t>(cin + cout) * element));
+  return std::clamp<std::int64_t>(rows, 128, 8192);
+}
+
+template <typename T>
+void gather_rows(const T* src, std::int64_t channels, const std::int64_t* index, std::int64_t n, T* dst) {
+  for (std::int64_t r = 0; r < n; ++r) std::memcpy(dst + r * channels, src + index[r] * channels, static_cast<std::size_t>(channels) * sizeof(T));
+}
+
+template <typename T>
+void scatter_add_rows(const T* src, std::int64_t channels, const std::int64_t* index, std::int64_t n, T* dst) {
+  for (std::int64_t r = 0; r < n; ++r) {
+    T* __restrict out = dst + index[r] * channels;
+    const T* __restrict in = src + r * channels;
+    for (std::int64_t c = 0; c < channels; ++c) out[c] += in[c];
+  }
+}
+
+at::Tensor wrap(void* data, std::int64_t rows, std::int64_t cols, const at::TensorOptions& options) {
+  return at::from_blob(data, {rows, cols}, options);
+}
+
+// One way through a map: the rows each pair reads and writes, sorted by the written row within every offset.
+struct Walk {
+  const std::int64_t* read;   // per pair, the row read
+  const std::int64_t* write;  // per pair, the row written; ascending within each offset
+  std::int64_t write_rows;    // rows of the written side
+};
+
+// Walks that write map outputs use the output-sorted pairs, walks that write map inputs the input-sorted ones.
+Walk walk_writing(const KernelMap& map, bool write_outputs) {
+  if (write_outputs) return {map.in_index.data_ptr<std::int64_t>(), map.out_index.data_ptr<std::int64_t>(), map.out_rows};
+  return {map.out_index_by_in.data_ptr<std::int64_t>(), map.in_index_by_in.data_ptr<std::int64_t>(), map.in_rows};
+}
+
+// Runs body(slot, k, first_pair, pair_count) over chunks of every non-identity offset. The written rows are cut
+// into tasks of contiguous rows, so no two tasks write one row; threads take tasks from a shared counter, so
+// a thread the OS has descheduled (the machine is shared) delays only its current task, not a fixed share of
+// the work. `slot` is the thread's index, below at::get_num_threads(), for per-thread accumulators.
+// Threads one call may use; 1 when the call itself runs inside a parallel region (at::parallel_for then runs
+// inline on the calling thread).
+std::int64_t worker_slots() { return at::in_parallel_region() ? 1 : at::get_num_threads(); }
+
+template <typename Body>
+void for_each_owned_chunk(const KernelMap& map, const Walk& walk, std::int64_t chunk, const Body& body) {
+  const std::int64_t threads = worker_slots();
+  const std::int64_t tasks = threads > 1 ? 4 * threads : 1;
+  std::atomic<std::int64_t> next{0};
+  at::parallel_for(0, threads, 1, [&](std::int64_t, std::int64_t) {
+    at::NoGradGuard no_grad;  // OpenMP workers do not inherit the caller's grad mode
+    const std::int64_t slot = threads > 1 ? at::get_thread_num() : 0;
+    if (slot >= threads) throw Error("sparse conv: worker " + std::to_string(slot) + " outside a pool of " + std::to_string(threads));
+    for (std::int64_t t = next++; t < tasks; t = next++) {
+      const std::int64_t row0 = walk.write_rows * t / tasks, row1 = walk.write_rows * (t + 1) / tasks;
+      for (std::int64_t k = 0; k < map.kernel_volume; ++k) {
+        if (k == map.identity_offset) continue;
+        const std::int64_t* first = walk.write + map.offset_begin[static_cast<std::size_t>(k)];
+        const std::int64_t* last = walk.write + map.offset_begin[static_cast<std::size_t>(k + 1)];
+        const std::int64_t lo = std::lower_bound(first, last, row0) - walk.write;
+        const std::int64_t hi = std::lower_bound(walk.write + lo, last, row1) - walk.write;
+        for (std::int64_t r = lo; r < hi; r += chunk) body(slot, k, r, std::min(chunk, hi - r));
+      }
+    }
+  });
+}
+
+// y[write] += x[read] * w_k over every non-identity offset; `y` already holds the identity tap.
+template <typename T>
+void propagate_cpu(const at::Tensor& x, const at::Tensor& w, const KernelMap& map, MapDirection direction, std::int64_t chunk_rows, at::Tensor& y) {
+  const Walk walk = walk_writing(map, direction == MapDirection::forward);
+  const std::int64_t cin = x.size(1), cout = w.size(2);
+  const std::int64_t chunk = chunk_rows_for(chunk_rows, cin, cout, sizeof(T));
+  const T* xp = x.data_ptr<T>();
+  T* yp = y.data_ptr<T>();
+  const at::TensorOptions options = x.options();
+  std::vector<at::Tensor> w_k;
+  for (std::int64_t k = 0; k < map.kernel_volume; ++k) w_k.push_back(w.select(0, k));
+  for_each_owned_chunk(map, walk, chunk, [&](std::int64_t, std::int64_t k, std::int64_t r0, std::int64_t m) {
+    T* g = tls_gather_a.get<T>(chunk * cin);
+    T* o = tls_product.get<T>(chunk * cout);
+    gather_rows(xp, cin, walk.read + r0, m, g);
+    at::Tensor product = wrap(o, m, cout, options);
+    at::mm_out(product, wrap(g, m, cin, options), w_k[static_cast<std::size_t>(k)]);
+    scatter_add_rows(o, cout, walk.write + r0, m, yp);
+  });
+}
+
+// Backward of propagate_cpu: grad_x[read] += grad_y[write] * w_k^T and grad_w[k] += x[read]^T grad_y[write], both
+// from one gather of grad_y per chunk. The walk writes the forward's read side; weight gradients accumulate per
+// thread and are summed at the end.
+template <typename T>
+void propagate_backward_cpu(const at::Tensor& x, const at::Tensor& w, const at::Tensor& grad_y, const KernelMap& map, MapDirection direction,
+                            std::int64_t chunk_rows, at::Tensor* grad_x, at::Tensor* grad_w) {
+  const Walk walk = walk_writing(map, direction == MapDirection::transposed);  // reads grad_y rows, writes x rows
+  const std::int64_t cin = x.size(1), cout = w.size(2);
+  const std::int64_t chunk = chunk_rows_for(chunk_rows, cin, cout, sizeof(T));
+  const T* xp = x.data_ptr<T>();
+  const T* gyp = grad_y.data_ptr<T>();
+  T* gxp = grad_x ? grad_x->data_ptr<T>() : nullptr;
+  const at::TensorOptions options = x.options();
+  const at::Tensor w_t = w.transpose(1, 2).contiguous();  // [K, cout, cin]
+  std::vector<at::Tensor> wt_k;
+  for (std::int64_t k = 0; k < map.kernel_volume; ++k) wt_k.push_back(w_t.select(0, k));
+  at::Tensor partial = grad_w ? at::zeros({worker_slots(), map.kernel_volume, cin, cout}, options) : at::Tensor();
+  for_each_owned_chunk(map, walk, chunk, [&](std::int64_t slot, std::int64_t k, std::int64_t r0, std::int64_t m) {
+    T* gy = tls_gather_a.get<T>(chunk * cout);
+    gather_rows(gyp, cout, walk.read + r0, m, gy);
+    const at::Tensor gy_view = wrap(gy, m, cout, options);
+    if (grad_w) {
+      T* gx = tls_gather_b.get<T>(chunk * cin);
+      gather_rows(xp, cin, walk.write + r0, m, gx);
+      partial[slot][k].addmm_(wrap(gx, m, cin, options).t(), gy_view);
+    }
+    if (gxp) {
+      T* product = tls_product.get<T>(chunk * cin);
+      at::Tensor product_view = wrap(product, m, cin, options);
+      at::mm_out(product_view, gy_view, wt_k[static_cast<std::size_t>(k)]);
+      scatter_add_rows(product, cin, walk.write + r0, m, gxp);
+    }
+  });
+  if (grad_w) grad_w->add_(partial.sum(0));
+}
+
+at::Tensor identity_or_zeros(const at::Tensor& x, const at::Tensor& w_or_undefined, std::int64_t rows, std::int64_t cols) {
+  if (w_or_undefined.defined()) return at::mm(x, w_or_undefined);
+  return at::zeros({rows, cols}, x.options());
+}
+
+at::Tensor forward_impl(const at::Tensor& x, const at::Tensor& w, const KernelMap& map, MapDirection direction, bool cpu_kernels,
+                        std::int64_t chunk_rows) {
+  const bool forward = direction == MapDirection::forward;
+  const std::int64_t write_rows = forward ? map.out_rows : map.in_rows;
+  const std::int64_t cout = w.size(2);
+  at::Tensor y = identity_or_zeros(x, map.identity_offset >= 0 ? w.select(0, map.identity_offset) : at::Tensor(), write_rows, cout);
+  if (cpu_kernels) {
+    AT_DISPATCH_FLOATING_TYPES(x.scalar_type(), "sparse_conv_forward", [&] { propagate_cpu<scalar_t>(x, w, map, direction, chunk_rows, y); });
+    return y;
+  }
+  const at::Tensor& read = forward ? map.in_index : map.out_index;
+  const at::Tensor& write = forward ? map.out_index : map.in_index;
+  for (std::int64_t k = 0; k < map.kernel_volume; ++k) {
+    const std::int64_t n = map.pairs_at(k), begin = map.offset_begin[static_cast<std::size_t>(k)];
+    if (k == map.identity_offset || n == 0) continue;
+    y.index_add_(0, write.slice(0, begin, begin + n), at::mm(x.index_select(0, read.slice(0, begin, begin + n)), w.select(0, k)));
+  }
+  return y;
+}
+
+void backward_impl(const at::Tensor& x, const at::Tensor& w, const at::Tensor& grad_y, const KernelMap& map, MapDirection direction,
+                   bool cpu_kernels, std::int64_t chunk_rows, at::Tensor* grad_x, at::Tensor* grad_w) {
+  const bool forward = direction == MapDirection::forward;
+  const std::int64_t read_rows = forward ? map.in_rows : map.out_rows;
+  const std::int64_t id = map.identity_offset;
+  if (grad_x) *grad_x = identity_or_zeros(grad_y, id >= 0 ? w.select(0, id).t() : at::Tensor(), read_rows, x.size(1));
+  if (grad_w) {
+    *grad_w = at::zeros(w.sizes(), w.options());
+    if (id >= 0) grad_w->select(0, id).copy_(at::mm(x.t(), grad_y));
+  }
+  if (cpu_kernels) {
+    AT_DISPATCH_FLOATING_TYPES(x.scalar_type(), "sparse_conv_backward",
+                               [&] { propagate_backward_cpu<scalar_t>(x, w, grad_y, map, direction, chunk_rows, grad_x, grad_w); });
+    return;
+  }
+  const at::Tensor& read = forward ? map.in_index : map.out_index;
+  const at::Tensor& write = forward ? map.out_index : map.in_index;
+  for (std::int64_t k = 0; k < map.kernel_volume; ++k) {
+    const std::int64_t n = map.pairs_at(k), begin = map.offset_begin[static_cast<std::size_t>(k)];
+    if (k == id || n == 0) continue;
+    const at::Tensor r = read.slice(0, begin, begin + n), wr = write.slice(0, begin, begin + n);
+    const at::Tensor gy = grad_y.index_select(0, wr);
+    if (grad_x) grad_x->index_add_(0, r, at::mm(gy, w.select(0, k).t()));
+    if (grad_w) grad_w->select(0, k).copy_(at::mm(x.index_select(0, r).t(), gy));
+  }
+}
+
+struct KernelMapHolder : torch::CustomClassHolder {
+  explicit KernelMapHolder(std::shared_ptr<const KernelMap> m) : map(std::move(m)) {}
+  std::shared_ptr<const KernelMap> map;
+};
+
+class KernelMapConvolution : public torch::autograd::Function<KernelMapConvolution> {
+ public:
+  static at::Tensor forward(torch::autograd::AutogradContext* ctx, const at::Tensor& x, const at::Tensor& w, const std::shared_ptr<const KernelMap>& map,
+                            MapDirection direction, bool cpu_kernels, std::int64_t chunk_rows) {
+    ctx->save_for_backward({x, w});
+    ctx->saved_data["map"] = c10::IValue::make_capsule(c10::make_intrusive<KernelMapHolder>(map));
+    ctx->saved_data["transposed"] = direction == MapDirection::transposed;
+    ctx->saved_data["cpu_kernels"] = cpu_kernels;
+    ctx->saved_data["chunk_rows"] = chunk_rows;
+    return forward_impl(x, w, *map, direction, cpu_kernels, chunk_rows);
+  }
+
+  static torch::autograd::variable_list backward(torch::autograd::AutogradContext* ctx, torch::autograd::variable_list grads) {
+    const auto saved = ctx->get_saved_variables();
+    const auto holder = c10::static_intrusive_pointer_cast<KernelMapHolder>(ctx->saved_data["map"].toCapsule());
+    const MapDirection direction = ctx->saved_data["transposed"].toBool() ? MapDirection::transposed : MapDirection::forward;
+    const bool cpu_kernels = ctx->saved_data["cpu_kernels"].toBool();
+    const at::Tensor grad_y = grads[0].contiguous();
+    at::Tensor grad_x, grad_w;
+    backward_impl(saved[0], saved[1], grad_y, *holder->map, direction, cpu_kernels, ctx->saved_data["chunk_rows"].toInt(),
+                  ctx->needs_input_grad(0) ? &grad_x : nullptr, ctx->needs_input_grad(1) ? &grad_w : nullptr);
+    return {grad_x, grad_w, at::Tensor(), at::Tensor(), at::Tensor(), at::Tensor()};
+  }
+};
+
+}  // namespace
+
+at::Tensor apply_kernel_map(const at::Tensor& features, const at::Tensor& weight, std::shared_ptr<const KernelMap> map, MapDirection direction,
+                            const EngineOptions& options) {
+  if (!map) throw Error("sparse convolution without a kernel map");
+  const bool forward = direction == MapDirection::forward;
+  const std::int64_t read_rows = forward ? map->in_rows : map->out_rows;
+  if (!features.defined() || features.dim() != 2)
+    throw Error("sparse convolution needs [rows, C_in] features, got " + (features.defined() ? c10::str(features.sizes()) : std::string("undefined")));
+  if (features.size(0) != read_rows)
+    throw Error("features have " + std::to_string(features.size(0)) + " rows, the kernel map reads " + std::to_string(read_rows));
+  if (!weight.defined() || weight.dim() != 3 || weight.size(0) != map->kernel_volume || weight.size(1) != features.size(1))
+    throw Error("weight must be [" + std::to_string(map->kernel_volume) + ", " + std::to_string(features.size(1)) + ", C_out], got " +
+                (weight.defined() ? c10::str(weight.sizes()) : std::string("undefined")));
+  if (weight.scalar_type() != features.scalar_type() || !at::isFloatingType(features.scalar_type()))
+    throw Error("features (" + std::string(c10::toString(features.scalar_type())) + ") and weight (" + std::string(c10::toString(weight.scalar_type())) +
+                ") must share one floating dtype");
+  if (weight.device() != features.device() || map->in_index.device() != features.device())
+    throw Error("features on " + features.device().str() + ", weight on " + weight.device().str() + ", kernel map on " + map->in_index.device().str());
+  const bool cpu_kernels = uses_cpu_kernels(options, features.device());
+  if (cpu_kernels && !features.device().is_cpu()) throw Error("the CPU convolution kernels got tensors on " + features.device().str());
+  return KernelMapConvolution::apply(features.contiguous(), weight.contiguous(), map, direction, cpu_kernels, options.chunk_rows);
+}
+
+SparseTensor sparse_conv(const SparseTensor& input, const at::Tensor& weight, const SparseConvParams& params) {
+  if (!input.defined()) throw Error("sparse_conv on an undefined sparse tensor");
+  if (params.kernel_size < 1 || params.stride < 1 || params.dilation < 1)
+    throw UsageError("sparse_conv needs kernel size, stride and dilation >= 1, got " + std::to_string(params.kernel_size) + ", " +
+                     std::to_string(params.stride) + ", " + std::to_string(params.dilation));
+  const auto& manager = input.manager();
+  const int s = input.stride();
+  KernelMapKey key{s, s * params.stride, params.kernel_size, params.dilation};
+  int out_stride = key.out_stride;
+  if (params.transposed) {
+    if (s % params.stride != 0)
+      throw UsageError("transposed convolution with stride " + std::to_string(params.stride) + " from tensor stride " + std::to_string(s) +
+                       ": the tensor stride is not a multiple");
+    out_stride = s / params.stride;
+    if (!manager->has_stride(out_stride))
+      throw UsageError("transposed convolution to tensor stride " + std::to_string(out_stride) + ": that coordinate set was never built in this batch");
+    key = KernelMapKey{out_stride, s, params.kernel_size, params.dilation};
+  }
+  auto map = manager->kernel_map(key);
+  at::Tensor y = apply_kernel_map(input.features(), weight, std::move(map), params.transposed ? MapDirection::transposed : MapDirection::forward,
+                                  manager->options());
+  return SparseTensor(manager, out_stride, std::move(y));
+}
+
+at::Tensor sparse_weight_from_conv3d(const at::Tensor& dense_weight) {
+  if (dense_weight.dim() != 5) throw Error("conv3d weight must be 5-D, got " + c10::str(dense_weight.sizes()));
+  const std::int64_t k = dense_weight.size(2);
+  return dense_weight.permute({2, 3, 4, 1, 0}).reshape({k * k * k, dense_weight.size(1), dense_weight.size(0)}).contiguous();
+}
+
+at::Tensor sparse_weight_from_conv_transpose3d(const at::Tensor& dense_weight) {
+  if (dense_weight.dim() != 5) throw Error("conv_transpose3d weight must be 5-D, got " + c10::str(dense_weight.sizes()));
+  const std::int64_t k = dense_weight.size(2);
+  return dense_weight.permute({2, 3, 4, 0, 1}).reshape({k * k * k, dense_weight.size(0), dense_weight.size(1)}).contiguous();
+}
+
+}  // namespace psa::trainer

@@ -1,0 +1,60 @@
+#include "psa/trainer/sparse_features.hpp"
+
+#include <ATen/ops/batch_norm.h>
+#include <ATen/ops/cat.h>
+#include <ATen/ops/dropout.h>
+#include <ATen/ops/relu.h>
+
+#include <string>
+
+#include "psa/common/error.hpp"
+
+namespace psa::trainer {
+
+namespace {
+
+void check_same_sites(const SparseTensor& a, const SparseTensor& b, const char* op) {
+  if (!a.defined() || !b.defined()) throw Error(std::string(op) + " on an undefined sparse tensor");
+  if (!a.same_sites(b))
+    throw Error(std::string(op) + " needs tensors on the same voxels: got stride " + std::to_string(a.stride()) + " with " + std::to_string(a.rows()) +
+                " rows and stride " + std::to_string(b.stride()) + " with " + std::to_string(b.rows()) +
+                (a.manager() == b.manager() ? " rows" : " rows from different coordinate managers"));
+}
+
+}  // namespace
+
+SparseTensor relu(const SparseTensor& x) { return x.with_features(at::relu(x.features())); }
+
+SparseTensor dropout(const SparseTensor& x, double p, bool training) {
+  if (!(p >= 0.0 && p <= 1.0)) throw UsageError("dropout probability must lie in [0, 1], got " + std::to_string(p));
+  return x.with_features(at::dropout(x.features(), p, training));
+}
+
+SparseTensor batch_norm(const SparseTensor& x, const BatchNormState& state) {
+  if (x.rows() == 0) return x;
+  const std::int64_t c = x.channels();
+  for (const at::Tensor* t : {&state.weight, &state.bias, &state.running_mean, &state.running_var})
+    if (t->defined() && t->numel() != c)
+      throw Error("batch norm parameter has " + std::to_string(t->numel()) + " entries, the features have " + std::to_string(c) + " channels");
+  return x.with_features(at::batch_norm(x.features(), state.weight, state.bias, state.running_mean, state.running_var, state.training, state.momentum,
+                                        state.eps, /*cudnn_enabled=*/true));
+}
+
+SparseTensor cat_features(const std::vector<SparseTensor>& parts) {
+  if (parts.empty()) throw Error("cat_features of no tensors");
+  std::vector<at::Tensor> features;
+  for (const SparseTensor& p : parts) {
+    check_same_sites(parts.front(), p, "cat_features");
+    features.push_back(p.features());
+  }
+  return parts.front().with_features(at::cat(features, 1));
+}
+
+SparseTensor add_features(const SparseTensor& a, const SparseTensor& b) {
+  check_same_sites(a, b, "add_features");
+  if (a.channels() != b.channels())
+    throw Error("add_features: " + std::to_string(a.channels()) + " channels against " + std::to_string(b.channels()));
+  return a.with_features(a.features().add(b.features()));
+}
+
+}  // namespace psa::trainer
