@@ -11,21 +11,7 @@ namespace psa::data {
 
 LabelledCloud read_ply(const std::filesystem::path& path) {
   detail::check_ply_header(path);
-  pcl::PCLPointCloud2 cloud2;
-  Eigen::Vector4f origin;
-  Eigen::Quaternionf orientation;
-  int version = 0;
-  int status = -1;
-  try {
-    status = pcl::PLYReader().read(path.string(), cloud2, origin, orientation, version);
-  } catch (const std::exception& e) {
-    throw Error(std::string("PCL cannot read this PLY file: ") + e.what(), {path.string(), ""});
-  }
-  if (status < 0)
-    throw Error("PCL cannot read this PLY file (status " + std::to_string(status) +
-                    "): not a PLY file, truncated, or a bad header",
-                {path.string(), ""});
-  return detail::from_cloud2(cloud2, path);
+  return detail::read_with_pcl(pcl::PLYReader(), path, "PLY");
 }
 
 void write_ply(const std::filesystem::path& path, const PointCloud& cloud, const std::vector<std::uint32_t>* labels) {
