@@ -122,11 +122,7 @@ int main(int argc, char** argv) {
     const std::uint64_t params_hash = cache::hash_params(canonical);
     log::debug("parameters:\n" + canonical);
 
-    preprocess::BatchOptions bo;
-    bo.label = "psa-cluster";
-    bo.jobs = common.resolved_jobs();
-    if (!shard_text.empty()) bo.shard = preprocess::Shard::parse(shard_text);
-    bo.progress = progress_mode_for(common.quiet);
+    auto bo = preprocess::batch_options_from_cli("psa-cluster", common, shard_text);
     bo.sequential_units = !params.stateless_ground;
 
     std::vector<preprocess::PatchworkPP> estimators;

@@ -93,11 +93,7 @@ int main(int argc, char** argv) {
     const std::uint64_t params_hash = cache::hash_params(canonical);
     log::debug("parameters:\n" + canonical);
 
-    preprocess::BatchOptions bo;
-    bo.label = "psa-fitboxes";
-    bo.jobs = common.resolved_jobs();
-    if (!shard_text.empty()) bo.shard = preprocess::Shard::parse(shard_text);
-    bo.progress = progress_mode_for(common.quiet);
+    auto bo = preprocess::batch_options_from_cli("psa-fitboxes", common, shard_text);
 
     std::vector<preprocess::FrameBoxer> boxers;
     for (int w = 0; w < bo.jobs; ++w) boxers.emplace_back(params);

@@ -35,6 +35,11 @@ void reseal(const std::filesystem::path& path);
 // The what() of the psa::Error `f` throws; fails the test (and returns "") if it throws nothing.
 std::string error_of(const std::function<void()>& f);
 
+// True if `needle` occurs in `haystack` (for checking error messages).
+inline bool contains(const std::string& haystack, const std::string& needle) {
+  return haystack.find(needle) != std::string::npos;
+}
+
 // Files in `dir` whose names mark them as atomic-write temporaries.
 std::vector<std::filesystem::path> temp_files_in(const std::filesystem::path& dir);
 

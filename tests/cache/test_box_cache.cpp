@@ -14,12 +14,10 @@
 
 namespace fs = std::filesystem;
 using namespace psa::cache;
+using psa::test::contains;
 using psa::test::error_of;
 
 namespace {
-bool contains(const std::string& haystack, const std::string& needle) {
-  return haystack.find(needle) != std::string::npos;
-}
 
 std::vector<BoxRecord> sample_boxes() {
   std::vector<BoxRecord> boxes(4);

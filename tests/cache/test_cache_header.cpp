@@ -13,13 +13,11 @@
 
 namespace fs = std::filesystem;
 using namespace psa::cache;
+using psa::test::contains;
 using psa::test::error_of;
 
 namespace {
 
-bool contains(const std::string& haystack, const std::string& needle) {
-  return haystack.find(needle) != std::string::npos;
-}
 
 // A cluster cache of 10 points with a dependency and metadata, for corruption tests.
 struct CacheFixture : ::testing::Test {

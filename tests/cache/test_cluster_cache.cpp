@@ -14,12 +14,10 @@
 
 namespace fs = std::filesystem;
 using namespace psa::cache;
+using psa::test::contains;
 using psa::test::error_of;
 
 namespace {
-bool contains(const std::string& haystack, const std::string& needle) {
-  return haystack.find(needle) != std::string::npos;
-}
 // Byte offset of label i in a cache written with `clusters` clusters.
 std::size_t label_offset(const CacheHeader& h, std::size_t clusters, std::size_t i) {
   return h.header_size + 32 + clusters * 8 + i * 4;

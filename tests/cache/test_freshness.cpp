@@ -12,12 +12,10 @@
 
 namespace fs = std::filesystem;
 using namespace psa::cache;
+using psa::test::contains;
 using psa::test::error_of;
 
 namespace {
-bool contains(const std::string& haystack, const std::string& needle) {
-  return haystack.find(needle) != std::string::npos;
-}
 
 struct FreshnessFixture : ::testing::Test {
   psa::test::TempDir dir;

@@ -18,11 +18,10 @@ namespace fs = std::filesystem;
 using namespace psa::cache;
 using nlohmann::json;
 
+using psa::test::contains;
+
 namespace {
 
-bool contains(const std::string& haystack, const std::string& needle) {
-  return haystack.find(needle) != std::string::npos;
-}
 
 std::string quoted(const fs::path& p) {
   // Built by appending: GCC 12 warns falsely (-Wrestrict) on "'" + std::string&&.

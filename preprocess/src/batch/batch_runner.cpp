@@ -29,6 +29,16 @@ bool Shard::owns(const std::string& unit_key) const {
   return count <= 1 || hash64(unit_key, 0x5ba7d5eedULL) % count == index;
 }
 
+BatchOptions batch_options_from_cli(const std::string& label, const cli::CommonOptions& common,
+                                    const std::string& shard_text) {
+  BatchOptions bo;
+  bo.label = label;
+  bo.jobs = common.resolved_jobs();
+  if (!shard_text.empty()) bo.shard = Shard::parse(shard_text);
+  bo.progress = progress_mode_for(common.quiet);
+  return bo;
+}
+
 std::string sequence_of(const std::string& frame_id) {
   const auto slash = frame_id.find('/');
   return slash == std::string::npos ? std::string() : frame_id.substr(0, slash);

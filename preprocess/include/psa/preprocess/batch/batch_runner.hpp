@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "psa/common/cli.hpp"
 #include "psa/common/progress.hpp"
 #include "psa/data/frame.hpp"
 
@@ -41,6 +42,10 @@ struct BatchOptions {
   ProgressMode progress = ProgressMode::automatic;
   bool sequential_units = false;    // true: one unit per sequence (id prefix before '/'), frames in order
 };
+
+// The options every batch tool takes from its command line: --jobs, --quiet and --shard ("" = all frames).
+BatchOptions batch_options_from_cli(const std::string& label, const cli::CommonOptions& common,
+                                    const std::string& shard_text);
 
 struct FrameRecord {
   std::string id;
