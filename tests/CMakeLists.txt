@@ -18,7 +18,7 @@ target_compile_definitions(psa_test_support PRIVATE
   PSA_DEFAULT_SHARED_DIR="${PSA_SHARED_DIR}" PSA_DEFAULT_BIN_DIR="${PROJECT_BINARY_DIR}/bin")
 
 # One folder per area; each has its own CMakeLists.txt.
-foreach(area common cache data synth preprocess boxes trainer augment)
+foreach(area common cache data synth preprocess boxes trainer augment viz fuzz reliability)
   if(area STREQUAL "trainer" AND NOT TARGET psa_trainer)
     continue()  # -DPSA_BUILD_TRAINER=OFF
   endif()

@@ -2,11 +2,18 @@
 # libtorch. It links only libtorch and psa_common (no PCL, CGAL or OpenCV), so the same sources build against a
 # CUDA libtorch. Torch headers are expensive (6-20 s per TU), so most TUs include single ATen operator headers and
 # only the autograd/module TUs pull in the heavy ones.
-file(GLOB PSA_TRAINER_SOURCES CONFIGURE_DEPENDS src/*.cpp)
+file(GLOB_RECURSE PSA_TRAINER_SOURCES CONFIGURE_DEPENDS src/*.cpp)
 add_library(psa_trainer STATIC ${PSA_TRAINER_SOURCES})
 target_include_directories(psa_trainer PUBLIC include)
-target_link_libraries(psa_trainer PUBLIC psa_common torch)
+# psa_data (frame readers) and psa_augment (views) carry no PCL/CGAL/OpenCV either, so the trainer stays buildable
+# against a CUDA libtorch with only Eigen, yaml-cpp and nlohmann-json besides.
+target_link_libraries(psa_trainer PUBLIC psa_common psa_data psa_augment torch)
 
 # Benchmarks are plain programs printing numbers; they never run as tests.
 add_executable(bench_sparse_conv bench/bench_sparse_conv.cpp)
 target_link_libraries(bench_sparse_conv PRIVATE psa_trainer)
+
+# Tool main()s and their benchmarks, one .cmake fragment per area.
+foreach(fragment pretrain finetune distributed)
+  include(${CMAKE_CURRENT_SOURCE_DIR}/tools/${fragment}.cmake OPTIONAL)
+endforeach()

@@ -1,6 +1,11 @@
 # psa_viz: bird's-eye PNG rendering of frames, clusters and boxes (psa-view). OpenCV stays private, so no
 # OpenCV header reaches the users of this library.
-file(GLOB PSA_VIZ_SOURCES CONFIGURE_DEPENDS src/*.cpp)
+file(GLOB_RECURSE PSA_VIZ_SOURCES CONFIGURE_DEPENDS src/*.cpp)
 add_library(psa_viz STATIC ${PSA_VIZ_SOURCES})
 target_include_directories(psa_viz PUBLIC include)
 target_link_libraries(psa_viz PUBLIC psa_common psa_data PRIVATE psa::opencv)
+
+# Plot tools (loss curves, confusion matrices), one .cmake fragment each.
+foreach(fragment plot_log plot_seg)
+  include(${CMAKE_CURRENT_SOURCE_DIR}/tools/${fragment}.cmake OPTIONAL)
+endforeach()

@@ -10,3 +10,10 @@ endfunction()
 psa_add_torch_test(test_trainer_core SOURCES test_voxelize.cpp test_coordinates.cpp test_sparse_ops.cpp LIBS psa_trainer)
 psa_add_torch_test(test_trainer_conv SOURCES test_sparse_conv.cpp LIBS psa_trainer)
 psa_add_torch_test(test_trainer_model SOURCES test_minkunet.cpp LIBS psa_trainer)
+
+# Sub-areas (each with its own CMakeLists.txt).
+foreach(sub ssl data train seg distributed)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
+    add_subdirectory(${sub})
+  endif()
+endforeach()
