@@ -1,0 +1,10 @@
+#include "psa/trainer/collectives.hpp"
+
+namespace psa::trainer {
+
+const Collectives& local_collectives() {
+  static const Collectives identity;
+  return identity;
+}
+
+}  // namespace psa::trainer
