@@ -1,9 +1,13 @@
 // HDBSCAN on the reference non-ground points of each real frame: our seconds beside the reference's
 // (scikit-learn-contrib hdbscan 0.8.40, ../shared/reference/oracle/hdbscan_results.jsonl), the adjusted Rand
 // index against the reference labels, cluster counts; then the scaling over input size.
-// Usage: bench_hdbscan [SHARED_DIR] [--runs N]
+// Usage: bench_hdbscan [SHARED_DIR] [--runs N] [--only FRAME_SUBSTRING] [--eps E] [--no-scaling] [--min-samples M]
+//                      [--leaf-size L] [--approx-mst]
+// (--only/--eps/--no-scaling select one case, e.g. for `valgrind --tool=callgrind` instruction counts;
+// --min-samples tests hypotheses about the reference's core-distance convention, e.g. 19 = "20 including itself").
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -34,9 +38,19 @@ std::vector<std::int32_t> read_i32(const fs::path& p) {
 int main(int argc, char** argv) {
   fs::path shared = "../shared";
   int runs = 5;
+  std::string only;
+  double only_eps = -1;
+  bool scaling = true, approx_mst = false;
+  int min_samples = 0, leaf_size = preprocess::HdbscanParams{}.leaf_size;
   for (int i = 1; i < argc; ++i) {
     std::string a = argv[i];
     if (a == "--runs" && i + 1 < argc) runs = std::stoi(argv[++i]);
+    else if (a == "--only" && i + 1 < argc) only = argv[++i];
+    else if (a == "--eps" && i + 1 < argc) only_eps = std::stod(argv[++i]);
+    else if (a == "--no-scaling") scaling = false;
+    else if (a == "--approx-mst") approx_mst = true;
+    else if (a == "--min-samples" && i + 1 < argc) min_samples = std::stoi(argv[++i]);
+    else if (a == "--leaf-size" && i + 1 < argc) leaf_size = std::stoi(argv[++i]);
     else shared = a;
   }
   const fs::path real = shared / "data/real", oracle = shared / "reference/oracle";
@@ -58,7 +72,8 @@ int main(int argc, char** argv) {
     const auto j = nlohmann::json::parse(line);
     const std::string frame = j["frame"];
     const double eps = j["eps"];
-    if (!files.count(frame)) continue;
+    if (!files.count(frame) || frame.find(only) == std::string::npos) continue;
+    if (only_eps >= 0 && std::abs(eps - only_eps) > 1e-9) continue;
     data::FrameRef ref;
     ref.points = real / files.at(frame);
     const auto fr = data::read_frame(ref);
@@ -77,6 +92,9 @@ int main(int argc, char** argv) {
       xyz[3 * k] = fr.cloud.x[subset[k]], xyz[3 * k + 1] = fr.cloud.y[subset[k]], xyz[3 * k + 2] = fr.cloud.z[subset[k]];
     preprocess::HdbscanParams p;
     p.cluster_selection_epsilon = eps;
+    p.min_samples = min_samples;
+    p.leaf_size = leaf_size;
+    p.approximate_mst = approx_mst;
     std::vector<double> secs;
     preprocess::HdbscanResult res;
     for (int r = 0; r < runs; ++r) {
@@ -89,10 +107,13 @@ int main(int argc, char** argv) {
     for (std::size_t k = 0; k < subset.size(); ++k) refsub[k] = reflab[subset[k]];
     const double ari = preprocess::adjusted_rand_index(res.labels, refsub);
     const double ref_s = j["seconds"];
-    std::printf("%-36s %5.2f %7zu | %9.4f %9.3f %6.1fx | %6.4f | %8d %8d   (knn %.1f ms, mst %.1f ms, tree %.1f ms)\n",
+    std::printf("%-36s %5.2f %7zu | %9.4f %9.3f %6.1fx | %6.4f | %8d %8d   (knn %.1f ms, mst %.1f ms [%d rounds, %llu "
+                "searches], tree %.1f ms)\n",
                 frame.c_str(), eps, subset.size(), secs[secs.size() / 2], ref_s, ref_s / secs[secs.size() / 2], ari,
-                res.num_clusters, j["clusters"].get<int>(), res.ms_knn, res.ms_mst, res.ms_tree);
+                res.num_clusters, j["clusters"].get<int>(), res.ms_knn, res.ms_mst, res.boruvka_rounds,
+                static_cast<unsigned long long>(res.boruvka_searches), res.ms_tree);
   }
+  if (!scaling) return 0;
   // Scaling: random subsets of the Ouster frame's non-ground points (the largest frame).
   data::FrameRef ref;
   ref.points = real / "ouster128_000000.bin";

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <random>
@@ -7,6 +8,7 @@
 #include "brute_force_hdbscan.hpp"
 #include "psa/common/error.hpp"
 #include "psa/preprocess/cluster/hdbscan.hpp"
+#include "psa/preprocess/cluster/kdtree.hpp"
 #include "psa/preprocess/cluster/rand_index.hpp"
 
 using psa::preprocess::HdbscanParams;
@@ -58,6 +60,105 @@ TEST(Hdbscan, MatchesBruteForceOnRandomSetsWithTies) {
     ++checked;
   }
   EXPECT_EQ(checked, 25);
+}
+
+TEST(Hdbscan, MatchesBruteForceFarFromOriginAndAtTinyScale) {
+  // 5 km from the origin float subtraction rounds: the kNN's float prefilter must never drop a true neighbour,
+  // so core distances must still equal the double brute force bit for bit.
+  // Seed 104 is the opposite extreme: a scene shrunk to 1e-15 m, where squared distances underflow floats.
+  for (unsigned seed = 101; seed <= 104; ++seed) {
+    auto xyz = blobs(seed, 500, seed == 102 ? 0.05 : 0.0);
+    if (seed == 104) {
+      for (auto& v : xyz) v *= 1e-15f;
+    } else {
+      for (std::size_t i = 0; i < xyz.size(); i += 3) xyz[i] += 5000.f, xyz[i + 1] -= 3000.f;
+    }
+    HdbscanParams p;
+    p.min_cluster_size = 10;
+    p.cluster_selection_epsilon = 0.1;
+    const auto fast = psa::preprocess::hdbscan(xyz.data(), 500, p);
+    const auto ref = bf::hdbscan(xyz, p);
+    std::vector<double> w;
+    for (const auto& e : fast.mst) w.push_back(e.weight);
+    ASSERT_EQ(w, ref.mst_weights) << "seed " << seed;
+    ASSERT_EQ(fast.core_distance, ref.core) << "seed " << seed;
+    EXPECT_TRUE(bf::same_partition(fast.labels, ref.labels)) << "seed " << seed;
+  }
+}
+
+TEST(Hdbscan, LabelsFromMstIgnoreEdgeOrder) {
+  // labels_from_mst sorts unsorted input itself; the result must not depend on the order edges arrive in.
+  const auto xyz = blobs(7, 1500, 0.05);
+  HdbscanParams p;
+  p.cluster_selection_epsilon = 0.2;
+  const auto r = psa::preprocess::hdbscan(xyz.data(), 1500, p);
+  auto shuffled = r.mst;
+  std::mt19937 rng(3);
+  std::shuffle(shuffled.begin(), shuffled.end(), rng);
+  ASSERT_FALSE(std::is_sorted(shuffled.begin(), shuffled.end(),
+                              [](const auto& a, const auto& b) { return a.weight < b.weight; }));
+  EXPECT_EQ(psa::preprocess::labels_from_mst(shuffled, 1500, p), r.labels);
+  ASSERT_GT(r.num_clusters, 1);
+  shuffled.pop_back();  // not a spanning tree any more
+  EXPECT_THROW(psa::preprocess::labels_from_mst(shuffled, 1500, p), psa::Error);
+}
+
+TEST(KdTree3, AllKnnMatchesSortingForEveryLeafSizeAndK) {
+  // Slot 0 must hold the k-th distance and the k slots the k nearest (as a multiset of distances), also when k
+  // exceeds the leaf size and when there are fewer points than k (the rest inf / UINT32_MAX).
+  const auto xyz = blobs(11, 400, 0.05);
+  for (const std::uint32_t leaf : {1u, 4u, 16u, 64u}) {
+    for (const std::uint32_t n : {5u, 400u}) {
+      psa::preprocess::KdTree3 tree(xyz.data(), n, leaf);
+      for (const int k : {1, 7, 21, 40}) {
+        std::vector<double> d2;
+        std::vector<std::uint32_t> ids;
+        tree.all_knn(k, d2, ids);
+        ASSERT_EQ(d2.size(), std::size_t{n} * k);
+        for (std::uint32_t q = 0; q < n; ++q) {
+          std::vector<double> all;
+          for (std::uint32_t r = 0; r < n; ++r)
+            all.push_back(psa::preprocess::squared_distance(tree.x()[q], tree.y()[q], tree.z()[q], tree.x()[r],
+                                                            tree.y()[r], tree.z()[r]));
+          std::sort(all.begin(), all.end());
+          std::vector<double> got(d2.begin() + std::size_t{q} * k, d2.begin() + std::size_t{q + 1} * k);
+          const std::size_t found = std::min<std::size_t>(k, n);
+          if (found == std::size_t(k)) {
+            ASSERT_EQ(got[0], all[k - 1]) << "leaf " << leaf << " k " << k << " query " << q;
+          }
+          for (std::size_t j = 0; j < found; ++j) {  // each slot's id is at that slot's distance
+            const std::uint32_t id = ids[std::size_t{q} * k + j];
+            ASSERT_LT(id, n);
+            ASSERT_EQ(got[j], psa::preprocess::squared_distance(tree.x()[q], tree.y()[q], tree.z()[q], tree.x()[id],
+                                                                tree.y()[id], tree.z()[id]));
+          }
+          std::sort(got.begin(), got.end());
+          for (std::size_t j = 0; j < std::size_t(k); ++j)
+            ASSERT_EQ(got[j], j < found ? all[j] : std::numeric_limits<double>::infinity())
+                << "leaf " << leaf << " n " << n << " k " << k << " query " << q << " rank " << j;
+        }
+      }
+    }
+  }
+}
+
+TEST(Hdbscan, ApproximateMstIsASpanningTreeNoLighterThanTheExactOne) {
+  // The off-by-default mimic of the reference's approximate Boruvka: still a spanning tree (labels_from_mst
+  // rejects anything else), never lighter than the exact MST, and exact mode is unaffected by it.
+  const auto xyz = blobs(21, 1500, 0.0);
+  HdbscanParams p;
+  const auto exact = psa::preprocess::hdbscan(xyz.data(), 1500, p);
+  p.approximate_mst = true;
+  const auto approx = psa::preprocess::hdbscan(xyz.data(), 1500, p);
+  ASSERT_EQ(approx.mst.size(), 1499u);
+  double w_exact = 0, w_approx = 0;
+  for (const auto& e : exact.mst) w_exact += e.weight;
+  for (const auto& e : approx.mst) w_approx += e.weight;
+  EXPECT_GE(w_approx, w_exact * (1 - 1e-12));
+  EXPECT_EQ(psa::preprocess::labels_from_mst(approx.mst, 1500, p), approx.labels);
+  EXPECT_EQ(approx.core_distance, exact.core_distance);
+  p.approximate_mst = false;
+  EXPECT_EQ(psa::preprocess::hdbscan(xyz.data(), 1500, p).labels, exact.labels);
 }
 
 TEST(Hdbscan, EmptyAndTooFewPoints) {

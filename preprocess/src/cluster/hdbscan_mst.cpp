@@ -72,7 +72,13 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
   // q's exact minimum (< B) or proves it is >= B; components only grow, so the bound stays valid in later
   // rounds and lets most interior points skip their search entirely.
   std::vector<double> lower(core2);
-  std::vector<std::int32_t> stack;
+  std::vector<std::uint32_t> open_neighbours(N, static_cast<std::uint32_t>(K));  // per point: kNN entries still
+                                                                                // outside its component (first)
+  NodeStack stack, probe, query_stack;
+  std::vector<double> node_min_lower(nodes.size());  // per node: smallest lower[] of its points
+  const bool approximate = params.approximate_mst;
+  std::vector<double> stale_bound(nodes.size(), kInf);  // approximate mode only: per leaf, bound from past rounds
+  bool bounds_reset = false;
   std::vector<MstEdge> edges;
   edges.reserve(N - 1);
   std::uint32_t components = N;
@@ -92,21 +98,33 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
       }
     }
     for (std::uint32_t q = 0; q < N; ++q) best[q] = Candidate{};
-    // Cheap first bounds from the k-nearest-neighbour lists (those edges weigh max(core a, core b)).
+    // Cheap first bounds from the k-nearest-neighbour lists (those edges weigh max(core a, core b)). A neighbour
+    // found in q's own component stays there for good, so it is dropped from q's list: later rounds only look
+    // at the few neighbours still outside.
+    // Every edge at q weighs at least core(q): once the component's bound is there, q has nothing to offer
+    // (its list is then cleaned in a later round).
     for (std::uint32_t q = 0; q < N; ++q) {
       Candidate& bc = best[comp[q]];
-      for (int j = 0; j < K; ++j) {
-        const std::uint32_t r = knn_id[std::size_t{q} * K + j];
-        if (r == q || comp[r] == comp[q]) continue;
-        const double w = std::max({core2[q], core2[r], knn_d2[std::size_t{q} * K + j]});
+      std::uint32_t* ids = &knn_id[std::size_t{q} * K];
+      double* d2 = &knn_d2[std::size_t{q} * K];
+      for (std::uint32_t j = 0; j < open_neighbours[q] && bc.w > core2[q];) {
+        const std::uint32_t r = ids[j];
+        if (comp[r] == comp[q]) {
+          const std::uint32_t last = --open_neighbours[q];
+          ids[j] = ids[last], d2[j] = d2[last];
+          continue;
+        }
+        const double w = std::max({core2[q], core2[r], d2[j]});
         if (w < bc.w) bc = {w, q, r};
+        ++j;
       }
     }
     // Per-point search, used for leaves whose points belong to several components.
-    auto search_point = [&](std::uint32_t q) {
+    // `cap` is +inf except in the approximate mode, where it is the query leaf's stale bound from earlier rounds.
+    auto search_point = [&](std::uint32_t q, double cap) {
       const std::uint32_t c = comp[q];
       Candidate& bc = best[c];
-      if (lower[q] >= bc.w) return;  // every edge at q weighs at least core(q) and at least lower[q]
+      if (lower[q] >= std::min(bc.w, cap)) return;  // every edge at q weighs at least core(q) and lower[q]
       ++res.boruvka_searches;
       const double qx = X[q], qy = Y[q], qz = Z[q];
       stack.clear();
@@ -116,8 +134,8 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
         stack.pop_back();
         if (node_comp[id] == c) continue;
         const auto& nd = nodes[id];
-        const double lb = std::max({core2[q], node_min_core[id], KdTree3::box_dist2(nd, qx, qy, qz)});
-        if (lb >= bc.w) continue;
+        const double lb = std::max({lower[q], node_min_core[id], KdTree3::box_dist2(nd, qx, qy, qz)});
+        if (lb >= std::min(bc.w, cap)) continue;
         if (nd.leaf()) {
           for (std::uint32_t i = nd.begin; i < nd.end; ++i) {
             if (comp[i] == c) continue;
@@ -130,24 +148,65 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
         const double dr = KdTree3::box_dist2(nodes[nd.right], qx, qy, qz);
         push_children_nearer_first(stack, nd, dl, dr);
       }
-      lower[q] = bc.w;
+      lower[q] = std::max(lower[q], std::min(bc.w, cap));
     };
-    // Leaves whose points all belong to one component search together: one traversal with the leaf's box
-    // and the smallest lower bound of its active points prunes whole subtrees for all of them at once.
+    // Whole query subtrees are skipped first: a subtree of one component c is dropped when the smallest lower
+    // bound of its points, or the absence of any other-component node within best[c] of its box, proves that
+    // none of its points has an edge lighter than best[c]. Interior parts of large components go at once.
+    for (std::size_t k = nodes.size(); k-- > 0;) {
+      const auto& nd = nodes[k];
+      if (nd.leaf()) {
+        double m = kInf;
+        for (std::uint32_t i = nd.begin; i < nd.end; ++i) m = std::min(m, lower[i]);
+        node_min_lower[k] = m;
+      } else {
+        node_min_lower[k] = std::min(node_min_lower[nd.left], node_min_lower[nd.right]);
+      }
+    }
+    auto may_improve = [&](std::int32_t qn, std::uint32_t c) {
+      const auto& Q = nodes[qn];
+      const double bound = best[c].w, q_lb = node_min_lower[qn];
+      if (q_lb >= bound) return false;
+      probe.clear();
+      probe.push_back(0);
+      while (!probe.empty()) {
+        const std::int32_t id = probe.back();
+        probe.pop_back();
+        if (node_comp[id] == c) continue;
+        const auto& nd = nodes[id];
+        if (std::max({q_lb, node_min_core[id], KdTree3::box_box_dist2(nd, Q)}) >= bound) continue;
+        if (nd.leaf()) return true;
+        probe.push_back(nd.right);
+        probe.push_back(nd.left);
+      }
+      return false;
+    };
     std::vector<std::uint32_t> active;
-    for (std::size_t li = 0; li < nodes.size(); ++li) {
+    query_stack.clear();
+    query_stack.push_back(0);
+    while (!query_stack.empty()) {
+      const std::int32_t li = query_stack.back();
+      query_stack.pop_back();
       const auto& L = nodes[li];
-      if (!L.leaf()) continue;
-      if (node_comp[li] < 0) {
-        for (std::uint32_t q = L.begin; q < L.end; ++q) search_point(q);
+      if (!L.leaf()) {
+        if (node_comp[li] >= 0 && !may_improve(li, static_cast<std::uint32_t>(node_comp[li]))) continue;
+        query_stack.push_back(L.right);  // left first: leaves in tree order, as bounds tighten along it
+        query_stack.push_back(L.left);
         continue;
       }
+      const double cap = approximate ? stale_bound[li] : kInf;
+      if (node_comp[li] < 0) {
+        for (std::uint32_t q = L.begin; q < L.end; ++q) search_point(q, cap);
+        continue;
+      }
+      // Leaves whose points all belong to one component search together: one traversal with the leaf's box
+      // and the smallest lower bound of its active points prunes whole subtrees for all of them at once.
       const auto c = static_cast<std::uint32_t>(node_comp[li]);
       Candidate& bc = best[c];
       active.clear();
       double leaf_lb = kInf;
       for (std::uint32_t q = L.begin; q < L.end; ++q)
-        if (lower[q] < bc.w) active.push_back(q), leaf_lb = std::min(leaf_lb, lower[q]);
+        if (lower[q] < std::min(bc.w, cap)) active.push_back(q), leaf_lb = std::min(leaf_lb, lower[q]);
       if (active.empty()) continue;
       res.boruvka_searches += active.size();
       stack.clear();
@@ -158,11 +217,12 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
         if (node_comp[id] == c) continue;
         const auto& nd = nodes[id];
         const double lb = std::max({leaf_lb, node_min_core[id], KdTree3::box_box_dist2(nd, L)});
-        if (lb >= bc.w) continue;
+        if (lb >= std::min(bc.w, cap)) continue;
         if (nd.leaf()) {
           for (std::uint32_t q : active) {
             const double qx = X[q], qy = Y[q], qz = Z[q];
-            if (std::max({core2[q], node_min_core[id], KdTree3::box_dist2(nd, qx, qy, qz)}) >= bc.w) continue;
+            if (std::max({lower[q], node_min_core[id], KdTree3::box_dist2(nd, qx, qy, qz)}) >= std::min(bc.w, cap))
+              continue;
             for (std::uint32_t i = nd.begin; i < nd.end; ++i) {
               if (comp[i] == c) continue;
               const double w = std::max({core2[q], core2[i], squared_distance(qx, qy, qz, X[i], Y[i], Z[i])});
@@ -174,7 +234,18 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
         const double dl = KdTree3::box_box_dist2(nodes[nd.left], L), dr = KdTree3::box_box_dist2(nodes[nd.right], L);
         push_children_nearer_first(stack, nd, dl, dr);
       }
-      for (std::uint32_t q : active) lower[q] = bc.w;
+      for (std::uint32_t q : active) lower[q] = std::max(lower[q], std::min(bc.w, cap));
+    }
+    if (approximate) {
+      // The hdbscan library's approx_min_span_tree: a node's bound (the largest candidate weight of its points'
+      // components) is kept into the next rounds, where it can prune the true lightest edge of a merged
+      // component; bounds are reset only when a round joins nothing.
+      for (std::size_t k = 0; k < nodes.size(); ++k) {
+        if (!nodes[k].leaf()) continue;
+        double b = 0;
+        for (std::uint32_t q = nodes[k].begin; q < nodes[k].end; ++q) b = std::max(b, best[comp[q]].w);
+        stale_bound[k] = std::min(stale_bound[k], b);
+      }
     }
     std::uint32_t added = 0;
     for (std::uint32_t c = 0; c < N; ++c) {
@@ -185,7 +256,13 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
         ++added;
       }
     }
+    if (added == 0 && approximate && !bounds_reset) {
+      std::fill(stale_bound.begin(), stale_bound.end(), kInf);
+      bounds_reset = true;
+      continue;
+    }
     if (added == 0) throw Error("internal error: Boruvka made no progress");
+    bounds_reset = false;
   }
   // Back to input indices and distances.
   const auto& index = tree.index();

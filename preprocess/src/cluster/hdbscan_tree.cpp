@@ -15,10 +15,30 @@ namespace {
 // Merge heights of exactly 0 (duplicate points) would give lambda = inf; clamping keeps stabilities finite.
 constexpr double kMinDistance = 1e-12;
 
-struct HierNode {
-  double distance = 0;                  // merge height (0 for leaves = single points)
-  std::uint32_t size = 1;               // points below
-  std::vector<std::uint32_t> children;  // hierarchy node ids (empty for points)
+constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max();
+
+// The single-linkage hierarchy as flat arrays: nodes 0..n-1 are the points, later nodes the merges. Children
+// are singly linked lists in insertion order (every node has one parent), so building it allocates nothing per
+// node.
+struct Hierarchy {
+  std::vector<double> distance;              // merge height (0 for points)
+  std::vector<std::uint32_t> size;           // points below
+  std::vector<std::uint32_t> first_child, last_child, next_sibling;  // kNone when absent
+
+  explicit Hierarchy(std::size_t n) : distance(n, 0.0), size(n, 1), first_child(n, kNone), last_child(n, kNone),
+                                      next_sibling(n, kNone) {}
+  std::uint32_t add(double d) {
+    distance.push_back(d), size.push_back(0);
+    first_child.push_back(kNone), last_child.push_back(kNone), next_sibling.push_back(kNone);
+    return static_cast<std::uint32_t>(distance.size() - 1);
+  }
+  void add_child(std::uint32_t parent, std::uint32_t child) {
+    if (last_child[parent] == kNone) first_child[parent] = child;
+    else next_sibling[last_child[parent]] = child;
+    last_child[parent] = child;
+    size[parent] += size[child];
+  }
+  bool is_point(std::uint32_t v) const { return first_child[v] == kNone; }
 };
 
 struct Cluster {
@@ -37,11 +57,13 @@ std::vector<std::int32_t> labels_from_mst(std::vector<MstEdge> mst, std::size_t 
   if (n < 2) return labels;
   if (mst.size() != n - 1)
     throw Error("spanning tree has " + std::to_string(mst.size()) + " edges, expected " + std::to_string(n - 1));
-  std::sort(mst.begin(), mst.end(), [](const MstEdge& a, const MstEdge& b) { return a.weight < b.weight; });
+  const auto by_weight = [](const MstEdge& a, const MstEdge& b) { return a.weight < b.weight; };
+  if (!std::is_sorted(mst.begin(), mst.end(), by_weight)) std::sort(mst.begin(), mst.end(), by_weight);
 
   // 1. Hierarchy: points are nodes 0..n-1; each level of equal weight creates one node per merged component.
-  std::vector<HierNode> H(n);
-  H.reserve(2 * n);
+  Hierarchy H(n);
+  for (auto* v : {&H.first_child, &H.last_child, &H.next_sibling}) v->reserve(2 * n);
+  H.distance.reserve(2 * n), H.size.reserve(2 * n);
   UnionFind uf(static_cast<std::uint32_t>(n));
   std::vector<std::uint32_t> node_of_root(n);
   std::iota(node_of_root.begin(), node_of_root.end(), 0u);
@@ -64,16 +86,14 @@ std::vector<std::int32_t> labels_from_mst(std::vector<MstEdge> mst, std::size_t 
     for (std::size_t e = g; e < h; ++e) {
       const std::uint32_t r = uf.find(mst[e].a);
       if (new_node_of_root[r] < 0) {
-        new_node_of_root[r] = static_cast<std::int64_t>(H.size());
-        H.push_back({std::max(mst[g].weight, kMinDistance), 0, {}});
+        new_node_of_root[r] = H.add(std::max(mst[g].weight, kMinDistance));
         touched_roots.push_back(r);
       }
-      HierNode& parent = H[new_node_of_root[r]];
+      const auto parent = static_cast<std::uint32_t>(new_node_of_root[r]);
       for (std::uint32_t child : {old_a[e - g], old_b[e - g]}) {
         if (seen_level[child] == level) continue;
         seen_level[child] = level;
-        parent.children.push_back(child);
-        parent.size += H[child].size;
+        H.add_child(parent, child);
       }
     }
     for (std::uint32_t r : touched_roots) {
@@ -88,7 +108,7 @@ std::vector<std::int32_t> labels_from_mst(std::vector<MstEdge> mst, std::size_t 
   //    smaller children's points fall out of the current cluster at that lambda.
   const auto mcs = static_cast<std::uint32_t>(P.min_cluster_size);
   std::vector<Cluster> clusters(1);
-  clusters[0].size = H[root].size;
+  clusters[0].size = H.size[root];
   std::vector<std::int32_t> fell_from(n, 0);     // cluster each point fell out of
   std::vector<std::pair<std::uint32_t, std::int32_t>> work{{root, 0}};
   std::vector<std::uint32_t> sub;
@@ -97,27 +117,26 @@ std::vector<std::int32_t> labels_from_mst(std::vector<MstEdge> mst, std::size_t 
     while (!sub.empty()) {
       const std::uint32_t v = sub.back();
       sub.pop_back();
-      if (H[v].children.empty()) {
+      if (H.is_point(v)) {
         fell_from[v] = cl;
         clusters[cl].stability += lambda - clusters[cl].birth_lambda;
       } else {
-        sub.insert(sub.end(), H[v].children.begin(), H[v].children.end());
+        for (std::uint32_t c = H.first_child[v]; c != kNone; c = H.next_sibling[c]) sub.push_back(c);
       }
     }
   };
   while (!work.empty()) {
     auto [node, cl] = work.back();
     work.pop_back();
-    const HierNode& hn = H[node];
-    if (hn.children.empty()) {  // a lone point reached as the continuation of a cluster (min_cluster_size 1)
+    if (H.is_point(node)) {  // a lone point reached as the continuation of a cluster (min_cluster_size 1)
       fall_out(node, cl, clusters[cl].birth_lambda);
       continue;
     }
-    const double lambda = 1.0 / hn.distance;
+    const double lambda = 1.0 / H.distance[node];
     std::uint32_t big = 0;
-    for (auto c : hn.children) big += H[c].size >= mcs;
-    for (auto c : hn.children) {
-      if (H[c].size < mcs) {
+    for (std::uint32_t c = H.first_child[node]; c != kNone; c = H.next_sibling[c]) big += H.size[c] >= mcs;
+    for (std::uint32_t c = H.first_child[node]; c != kNone; c = H.next_sibling[c]) {
+      if (H.size[c] < mcs) {
         fall_out(c, cl, lambda);
       } else if (big == 1) {
         work.push_back({c, cl});
@@ -126,10 +145,10 @@ std::vector<std::int32_t> labels_from_mst(std::vector<MstEdge> mst, std::size_t 
         Cluster nc;
         nc.parent = cl;
         nc.birth_lambda = lambda;
-        nc.size = H[c].size;
+        nc.size = H.size[c];
         clusters.push_back(nc);
         clusters[cl].children.push_back(id);
-        clusters[cl].stability += H[c].size * (lambda - clusters[cl].birth_lambda);
+        clusters[cl].stability += H.size[c] * (lambda - clusters[cl].birth_lambda);
         work.push_back({c, id});
       }
     }

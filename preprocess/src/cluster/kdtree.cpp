@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <limits>
 #include <numeric>
+#include <stdexcept>
 #include <type_traits>
 
 namespace psa::preprocess {
@@ -62,17 +63,25 @@ std::int32_t KdTree3::build(std::uint32_t begin, std::uint32_t end, std::uint32_
 void KdTree3::all_knn(int k, std::vector<double>& dist2, std::vector<std::uint32_t>& ids) const {
   const std::uint32_t n = size();
   const auto K = static_cast<std::uint32_t>(std::max(k, 1));
-  dist2.assign(std::size_t{n} * K, std::numeric_limits<double>::infinity());
-  ids.assign(std::size_t{n} * K, std::numeric_limits<std::uint32_t>::max());
+  // Leaves in node-id order cover tree slots 0..n-1 left to right, so each leaf's results are appended: no
+  // fill of the whole output first (13 MB for 52k points and k = 21).
+  dist2.clear(), ids.clear();
+  dist2.reserve(std::size_t{n} * K), ids.reserve(std::size_t{n} * K);
   if (n == 0) return;
   // Queries are answered a leaf at a time: the tree is walked once per query leaf with the leaf's box and the
   // largest current k-th distance of its points, which amortises the traversal over the leaf's points.
-  // Each query keeps its K best in a max-heap stored directly in the output arrays: the root (slot 0) is the
-  // k-th distance, which is all HDBSCAN needs from the order.
-  std::vector<std::int32_t> stack;
-  std::vector<double> d2buf;
+  // Each query keeps its K best in a max-heap (in a per-leaf buffer, appended to the output when the leaf is
+  // done): the root (slot 0) is the k-th distance, which is all HDBSCAN needs from the order.
+  NodeStack stack;
+  std::vector<float> d2f;             // float squared distances from one query to one leaf
+  std::vector<std::uint32_t> pass;   // leaf slots that survive the float prefilter
+  // Outside this range of squared distances (m^2) the float prefilter is skipped: above, floats could overflow
+  // (this also covers the not-yet-full heap, inf); below, float underflow would no longer be negligible
+  // against the margin (this covers duplicates, t = 0).
+  constexpr double kFloatFilterMin = 1e-30, kFloatFilterMax = 1e30;
   std::vector<std::uint32_t> fill;  // heap size per query of the current leaf
-  stack.reserve(128);
+  std::vector<double> heap_d;       // the current leaf's heaps (squared distances), K + 1 slots per query
+  std::vector<std::uint32_t> heap_i;
   auto push = [K](double* hd, std::uint32_t* hi, std::uint32_t& size, double d, std::uint32_t id) {
     std::uint32_t pos;
     if (size < K) {
@@ -89,7 +98,7 @@ void KdTree3::all_knn(int k, std::vector<double>& dist2, std::vector<std::uint32
       for (;;) {  // sift down from the root, replacing it
         std::uint32_t c = 2 * pos + 1;
         if (c >= K) break;
-        if (c + 1 < K && hd[c + 1] > hd[c]) ++c;
+        c += hd[c + 1] > hd[c];  // slot K is a -inf sentinel, so no bounds test and no branch here
         if (hd[c] <= d) break;
         hd[pos] = hd[c], hi[pos] = hi[c];
         pos = c;
@@ -101,22 +110,50 @@ void KdTree3::all_knn(int k, std::vector<double>& dist2, std::vector<std::uint32
     const Node& L = nodes_[li];
     if (!L.leaf()) continue;
     const std::uint32_t nq = L.end - L.begin;
+    if (dist2.size() != std::size_t{L.begin} * K) throw std::logic_error("KD-tree leaves are not in slot order");
     fill.assign(nq, 0);
+    // The leaf's heaps live in a local buffer of K + 1 slots per query, the last one a -inf sentinel.
+    heap_d.assign(std::size_t{nq} * (K + 1), std::numeric_limits<double>::infinity());
+    heap_i.assign(std::size_t{nq} * (K + 1), std::numeric_limits<std::uint32_t>::max());
+    for (std::uint32_t a = 0; a < nq; ++a) heap_d[std::size_t{a} * (K + 1) + K] = -std::numeric_limits<double>::infinity();
     auto thr = [&](std::uint32_t a) {
-      return fill[a] < K ? std::numeric_limits<double>::infinity() : dist2[std::size_t{L.begin + a} * K];
+      return fill[a] < K ? std::numeric_limits<double>::infinity() : heap_d[std::size_t{a} * (K + 1)];
     };
     auto scan = [&](const Node& M) {
       const std::uint32_t m = M.end - M.begin;
-      d2buf.resize(m);
+      const float *mx = &x_[M.begin], *my = &y_[M.begin], *mz = &z_[M.begin];
+      d2f.resize(m), pass.resize(m);
       for (std::uint32_t a = 0; a < nq; ++a) {
         const std::uint32_t p = L.begin + a;
         const double px = x_[p], py = y_[p], pz = z_[p];
-        if (box_dist2(M, px, py, pz) > thr(a)) continue;
-        for (std::uint32_t j = 0; j < m; ++j)  // vectorisable distance pass
-          d2buf[j] = squared_distance(px, py, pz, x_[M.begin + j], y_[M.begin + j], z_[M.begin + j]);
-        double* hd = &dist2[std::size_t{p} * K];
-        std::uint32_t* hi = &ids[std::size_t{p} * K];
-        for (std::uint32_t j = 0; j < m; ++j) push(hd, hi, fill[a], d2buf[j], M.begin + j);
+        const double t = thr(a);
+        if (box_dist2(M, px, py, pz) > t) continue;
+        double* hd = &heap_d[std::size_t{a} * (K + 1)];
+        std::uint32_t* hi = &heap_i[std::size_t{a} * (K + 1)];
+        if (!(t < kFloatFilterMax) || t < kFloatFilterMin) {  // heap not full yet, duplicates, absurd coordinates
+          for (std::uint32_t j = 0; j < m; ++j)
+            push(hd, hi, fill[a], squared_distance(px, py, pz, mx[j], my[j], mz[j]), M.begin + j);
+          continue;
+        }
+        // Float prefilter: a float squared distance is within a relative ~3e-7 of the exact one (five roundings
+        // of 2^-24, plus at most ~1e-44 absolute from underflow), so a point it puts beyond t (1 + 4e-6) is
+        // certainly not nearer than t. Only the survivors get the exact double distance, so core distances stay
+        // bit-identical to the double computation.
+        const float fx = x_[p], fy = y_[p], fz = z_[p];
+        const auto tf = static_cast<float>(t * (1 + 4e-6));
+        for (std::uint32_t j = 0; j < m; ++j) {  // vectorisable
+          const float dx = fx - mx[j], dy = fy - my[j], dz = fz - mz[j];
+          d2f[j] = dx * dx + dy * dy + dz * dz;
+        }
+        std::uint32_t survivors = 0;
+        for (std::uint32_t j = 0; j < m; ++j) {  // branch-free compaction
+          pass[survivors] = j;
+          survivors += d2f[j] <= tf;
+        }
+        for (std::uint32_t s = 0; s < survivors; ++s) {
+          const std::uint32_t j = pass[s];
+          push(hd, hi, fill[a], squared_distance(px, py, pz, mx[j], my[j], mz[j]), M.begin + j);
+        }
       }
     };
     auto bound = [&] {
@@ -154,6 +191,12 @@ void KdTree3::all_knn(int k, std::vector<double>& dist2, std::vector<std::uint32
         const double dl = KdTree3::box_box_dist2(nodes_[nd.left], L), dr = KdTree3::box_box_dist2(nodes_[nd.right], L);
         push_children_nearer_first(stack, nd, dl, dr);
       }
+    }
+    for (std::uint32_t a = 0; a < nq; ++a) {
+      const double* hd = &heap_d[std::size_t{a} * (K + 1)];
+      const std::uint32_t* hi = &heap_i[std::size_t{a} * (K + 1)];
+      dist2.insert(dist2.end(), hd, hd + K);
+      ids.insert(ids.end(), hi, hi + K);
     }
   }
 }

@@ -4,6 +4,8 @@
 // (structure of arrays) so that leaves are contiguous in memory.
 #include <algorithm>
 #include <cstdint>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 namespace psa::preprocess {
@@ -72,9 +74,29 @@ class KdTree3 {
   std::vector<Node> nodes_;
 };
 
+// The stack of a depth-first walk over KdTree3 nodes, without heap allocation: a walk that pops one node and
+// pushes its two children holds at most depth + 1 nodes, and median splits keep the depth <= 33 for any
+// 32-bit point count.
+class NodeStack {
+ public:
+  void clear() { size_ = 0; }
+  bool empty() const { return size_ == 0; }
+  std::int32_t back() const { return nodes_[size_ - 1]; }
+  void pop_back() { --size_; }
+  void push_back(std::int32_t node) {
+    if (size_ == kCapacity) throw std::length_error("KD-tree walk deeper than " + std::to_string(kCapacity));
+    nodes_[size_++] = node;
+  }
+
+ private:
+  static constexpr std::size_t kCapacity = 128;
+  std::int32_t nodes_[kCapacity];
+  std::size_t size_ = 0;
+};
+
 // Depth-first traversal helper: pushes a node's children so that the nearer one (smaller bound) pops first.
-inline void push_children_nearer_first(std::vector<std::int32_t>& stack, const KdTree3::Node& nd, double d_left,
-                                       double d_right) {
+template <class Stack>
+void push_children_nearer_first(Stack& stack, const KdTree3::Node& nd, double d_left, double d_right) {
   if (d_left <= d_right) {
     stack.push_back(nd.right);
     stack.push_back(nd.left);
