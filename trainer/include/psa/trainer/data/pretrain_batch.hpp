@@ -21,6 +21,11 @@ struct PretrainView {
   std::vector<float> voxel_box;
   // kBoxValues per segment: the segment's box in this view (sc-delta targets).
   std::vector<float> segment_box;
+  // Per voxel (same order): the cluster id of the voxel's representative point in this view, or -1; segments are
+  // the ids common to both views (for logs and tests; the losses need only voxel_segment).
+  std::vector<std::int32_t> voxel_cluster;
+  // Per scene: offset of its first voxel in the per-voxel arrays above (scenes + 1 entries, last = total voxels).
+  std::vector<std::int64_t> voxel_offset;
 };
 
 struct PretrainBatch {
@@ -33,6 +38,8 @@ struct PretrainBatch {
   std::int64_t epoch = 0;                    // data position of this batch: epoch ...
   std::int64_t batch_in_epoch = 0;           // ... and batch within it (resume restarts after it)
   double load_ms = 0;                        // wall time spent reading + augmenting + voxelising (all scenes)
+  std::int64_t replacements = 0;             // scenes replaced because a view had no cluster point
+  std::int64_t skipped_bad = 0;              // frames replaced because they failed to load (skip_bad)
 
   std::int64_t scenes() const { return static_cast<std::int64_t>(query.scenes.size()); }
 };
