@@ -11,16 +11,57 @@
 namespace psa::config {
 namespace {
 
+// Bounds on what one configuration may expand to. YAML aliases share nodes, so a few lines of anchors can
+// describe an exponentially large tree ("billion laughs"); flattening it must stop with an error instead.
+constexpr int kMaxDepth = 64;
+constexpr std::size_t kMaxEntries = 100000;
+constexpr std::size_t kMaxValueBytes = 1u << 20;
+
+// Counts the nodes under a sequence before it is emitted, so an aliased list cannot blow up the emitter.
+void count_nodes(const YAML::Node& node, const std::string& prefix, const std::string& source, int depth,
+                 std::size_t& visited) {
+  if (depth > kMaxDepth)
+    throw Error("configuration nests deeper than " + std::to_string(kMaxDepth) + " levels at '" + prefix + "'",
+                {source, ""});
+  if (++visited > kMaxEntries)
+    throw Error("configuration expands to more than " + std::to_string(kMaxEntries) + " entries (aliases?)",
+                {source, ""});
+  if (node.IsSequence() || node.IsMap())
+    for (const auto& child : node) {
+      if (node.IsMap()) {
+        count_nodes(child.first, prefix, source, depth + 1, visited);
+        count_nodes(child.second, prefix, source, depth + 1, visited);
+      } else {
+        count_nodes(child, prefix, source, depth + 1, visited);
+      }
+    }
+}
+
 void flatten(const YAML::Node& node, const std::string& prefix, const std::string& source,
-             std::map<std::string, Entry>& out) {
+             std::map<std::string, Entry>& out, int depth, std::size_t& visited) {
+  if (depth > kMaxDepth)
+    throw Error("configuration nests deeper than " + std::to_string(kMaxDepth) + " levels at '" + prefix + "'",
+                {source, ""});
+  if (++visited > kMaxEntries)
+    throw Error("configuration expands to more than " + std::to_string(kMaxEntries) + " entries (aliases?)",
+                {source, ""});
   if (node.IsMap()) {
     for (const auto& kv : node) {
-      const std::string key = kv.first.as<std::string>();
-      flatten(kv.second, prefix.empty() ? key : prefix + "." + key, source, out);
+      if (!kv.first.IsScalar())
+        throw Error("configuration keys must be plain names; line " + std::to_string(kv.first.Mark().line + 1) +
+                        (prefix.empty() ? std::string() : " (under '" + prefix + "')") + " has a " +
+                        (kv.first.IsNull() ? "null" : "non-scalar") + " key",
+                    {source, ""});
+      const std::string key = kv.first.Scalar();
+      flatten(kv.second, prefix.empty() ? key : prefix + "." + key, source, out, depth + 1, visited);
     }
   } else if (node.IsSequence()) {
+    count_nodes(node, prefix, source, depth, visited);
     YAML::Emitter em;
     em << YAML::Flow << node;
+    if (em.size() > kMaxValueBytes)
+      throw Error("the list at '" + prefix + "' is longer than " + std::to_string(kMaxValueBytes) + " bytes",
+                  {source, ""});
     out[prefix] = {em.c_str(), source};
   } else if (node.IsScalar()) {
     out[prefix] = {node.Scalar(), source};
@@ -56,7 +97,12 @@ Tree Tree::from_yaml_string(std::string_view yaml, const std::string& source_nam
     throw Error("invalid YAML at line " + std::to_string(e.mark.line + 1) + ": " + e.msg, {source_name, ""});
   }
   if (!root.IsNull() && !root.IsMap()) throw Error("a configuration must be a YAML mapping", {source_name, ""});
-  flatten(root, "", source_name, t.entries_);
+  std::size_t visited = 0;
+  try {
+    flatten(root, "", source_name, t.entries_, 0, visited);
+  } catch (const YAML::Exception& e) {
+    throw Error("malformed configuration at line " + std::to_string(e.mark.line + 1) + ": " + e.msg, {source_name, ""});
+  }
   return t;
 }
 
@@ -208,14 +254,17 @@ std::vector<std::string> Params::keys() const {
 
 std::string Params::to_yaml() const {
   // Nest by dots in registration order, then emit; each leaf's text is already valid YAML.
+  // std::vector of the incomplete NodeT is allowed (C++17); std::pair<std::string, NodeT> is not, and clang's
+  // libstdc++ checks reject it.
   struct NodeT {
-    std::vector<std::pair<std::string, NodeT>> children;
+    std::string name;
+    std::vector<NodeT> children;
     std::string leaf;
-    NodeT& child(const std::string& name) {
-      for (auto& [n, c] : children)
-        if (n == name) return c;
-      children.emplace_back(name, NodeT{});
-      return children.back().second;
+    NodeT& child(const std::string& child_name) {
+      for (auto& c : children)
+        if (c.name == child_name) return c;
+      children.push_back(NodeT{child_name, {}, {}});
+      return children.back();
     }
   } root;
   for (const auto& f : fields_) {
@@ -226,9 +275,9 @@ std::string Params::to_yaml() const {
   }
   std::string out;
   std::function<void(const NodeT&, int)> emit = [&](const NodeT& n, int depth) {
-    for (const auto& [name, c] : n.children) {
+    for (const auto& c : n.children) {
       out.append(static_cast<std::size_t>(2 * depth), ' ');
-      out += name + ":";
+      out += c.name + ":";
       if (c.children.empty()) {
         out += " " + c.leaf + "\n";
       } else {

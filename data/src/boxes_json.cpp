@@ -1,6 +1,7 @@
 #include "psa/data/boxes_json.hpp"
 
 #include <cmath>
+#include <limits>
 
 #include "psa/common/atomic_file.hpp"
 #include "psa/common/error.hpp"
@@ -37,7 +38,8 @@ std::vector<GtBox> parse_boxes_json(std::string_view text, const std::string& so
   json doc;
   try {
     doc = json::parse(text.begin(), text.end());
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {
+    // parse_error for bad syntax, out_of_range for a number that overflows a double ("1e400"): both bad input.
     throw Error(std::string("invalid JSON: ") + e.what(), {source, ""});
   }
   if (!doc.is_object() || !doc.contains("boxes") || !doc["boxes"].is_array())
@@ -55,7 +57,14 @@ std::vector<GtBox> parse_boxes_json(std::string_view text, const std::string& so
       throw Error("box " + std::to_string(index) + ": missing or invalid \"yaw\"", {source, ""});
     GtBox g;
     g.box = {c[0], c[1], c[2], s[0], s[1], s[2], b["yaw"].get<double>()};
-    if (b.contains("label") && b["label"].is_number_integer()) g.label = b["label"].get<int>();
+    if (b.contains("label") && b["label"].is_number_integer()) {
+      const auto label = b["label"].get<std::int64_t>();
+      // -1 marks an unknown class in the real files; anything that does not fit an int would be truncated.
+      if (label < std::numeric_limits<int>::min() || label > std::numeric_limits<int>::max())
+        throw Error("box " + std::to_string(index) + ": label " + std::to_string(label) + " does not fit an int",
+                    {source, ""});
+      g.label = static_cast<int>(label);
+    }
     g.instance = read_count(b, {"instance"});
     g.points = read_count(b, {"points", "num_pts_in_box_here", "num_lidar_pts_info"});
     if (b.contains("name") && b["name"].is_string()) g.name = b["name"].get<std::string>();

@@ -71,8 +71,9 @@ void check_positive(const SensorReader& r, double v, const char* what) {
 }
 
 SensorModel read_sensor(const YAML::Node& node, const std::string& source, std::size_t index) {
-  const std::string label = node["name"] ? node["name"].as<std::string>("#" + std::to_string(index))
-                                         : "#" + std::to_string(index);
+  // Subscripting a scalar node throws, so the mapping check comes before the name lookup.
+  const bool named = node.IsMap() && node["name"] && node["name"].IsScalar();
+  const std::string label = named ? node["name"].as<std::string>() : "#" + std::to_string(index);
   SensorReader r(node, source, label);
   if (!node.IsMap()) r.fail("entry is not a mapping");
   SensorModel s;
@@ -233,7 +234,18 @@ std::vector<SensorModel> parse_sensor_table(std::string_view yaml, const std::st
     throw Error("a sensor table needs a top-level 'sensors:' list", {source, ""});
   std::vector<SensorModel> out;
   std::size_t index = 0;
-  for (const auto& node : root["sensors"]) out.push_back(read_sensor(node, source, index++));
+  for (const auto& node : root["sensors"]) {
+    // yaml-cpp throws its own exceptions for structure the field checks do not anticipate (a list where a
+    // mapping belongs, a non-scalar key, ...): report them as bad input of this sensor, never as a crash.
+    try {
+      out.push_back(read_sensor(node, source, index));
+    } catch (const YAML::Exception& e) {
+      throw Error("sensor #" + std::to_string(index) + ": malformed entry at line " + std::to_string(e.mark.line + 1) +
+                      ": " + e.msg,
+                  {source, ""});
+    }
+    ++index;
+  }
   // Names must be unambiguous across short names, long names and aliases.
   std::vector<std::pair<std::string, std::string>> seen;
   for (const auto& s : out) {

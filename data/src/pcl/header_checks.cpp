@@ -1,5 +1,6 @@
 #include "header_checks.hpp"
 
+#include <cctype>
 #include <cstdint>
 #include <fstream>
 #include <limits>
@@ -180,6 +181,11 @@ void check_ply_header(const std::filesystem::path& path) {
   std::uint64_t min_binary = 0, min_values = 0;
   std::uint64_t element_count = 0, element_min_size = 0, element_values = 0;
   bool in_element = false;
+  // PCL's PLYReader takes the cloud's width and height from "obj_info num_cols/num_rows" when both are set and
+  // sizes its buffer by them, not by the vertex count: a mismatch makes it write past the buffer (an assert
+  // abort in Debian's build). Found by fuzzing (tests/fuzz/regressions/ply/).
+  std::uint64_t num_cols = 0, num_rows = 0, vertex_count = 0;
+  int vertex_elements = 0;
   const auto close_element = [&] {
     if (!in_element) return;
     const auto b = times(element_count, element_min_size), v = times(element_count, element_values);
@@ -188,7 +194,18 @@ void check_ply_header(const std::filesystem::path& path) {
     min_values += *v;
   };
   for (std::size_t i = 1; i < h.lines.size(); ++i) {
+    // PCL finds keywords after skipping blanks but then splits obj_info lines at every blank and asserts that
+    // the first piece is "obj_info": a leading blank aborts the process (found by fuzzing).
+    if (!h.lines[i].empty() && std::isspace(static_cast<unsigned char>(h.lines[i][0])))
+      fail(path, "PLY header line " + std::to_string(i + 1) + " starts with a blank");
     const auto w = split(h.lines[i]);
+    if (w.size() >= 2 && w[0] == "obj_info" && (w[1] == "num_cols" || w[1] == "num_rows")) {
+      if (w.size() != 3) fail(path, "bad PLY obj_info line '" + h.lines[i] + "'");
+      const std::uint64_t v = count_or_fail(path, w[2], "PLY obj_info " + w[1]);
+      if (v > 0xFFFFFFFFu) fail(path, "PLY obj_info " + w[1] + " " + w[2] + " is too large");
+      (w[1] == "num_cols" ? num_cols : num_rows) = v;
+      continue;
+    }
     if (w.empty() || w[0] == "comment" || w[0] == "obj_info" || w[0] == "end_header") continue;
     if (w[0] == "format") {
       if (w.size() != 3 || (w[1] != "ascii" && w[1] != "binary_little_endian" && w[1] != "binary_big_endian"))
@@ -200,6 +217,10 @@ void check_ply_header(const std::filesystem::path& path) {
       in_element = true;
       element_count = count_or_fail(path, w[2], "PLY element count");
       element_min_size = element_values = 0;
+      if (w[1] == "vertex") {
+        if (++vertex_elements > 1) fail(path, "PLY header declares more than one vertex element");
+        vertex_count = element_count;
+      }
     } else if (w[0] == "property") {
       if (!in_element) fail(path, "PLY property before any element: '" + h.lines[i] + "'");
       const bool list = w.size() == 5 && w[1] == "list";
@@ -215,6 +236,9 @@ void check_ply_header(const std::filesystem::path& path) {
   }
   close_element();
   if (format.empty()) fail(path, "PLY header lacks a format line");
+  if (num_cols > 0 && num_rows > 0 && num_cols * num_rows != vertex_count)
+    fail(path, "PLY obj_info num_cols " + std::to_string(num_cols) + " x num_rows " + std::to_string(num_rows) +
+                   " does not match the vertex count " + std::to_string(vertex_count));
   const std::uint64_t body = h.file_size - h.body_offset;
   if (format == "ascii") {
     const auto min_text = times(min_values, 2);
