@@ -12,6 +12,9 @@ endif()
 
 option(PSA_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(PSA_SANITIZE "Build with AddressSanitizer + UndefinedBehaviorSanitizer" OFF)
+# The GPU-machine build (docs/gpu.md): common, data, augment and the trainer with their tests, against the
+# libtorch that Torch_DIR names, without PCL, CGAL or OpenCV. Off: the full build, unchanged.
+option(PSA_TRAINER_ONLY "Build only common, data, augment and the trainer (no PCL/CGAL/OpenCV)" OFF)
 
 add_compile_options(-Wall -Wextra)
 if(PSA_SANITIZE)
@@ -29,12 +32,18 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
+if(NOT PSA_TRAINER_ONLY)
 # PCL's segmentation component otherwise drags in VTK, Qt and MPI (see build notes).
 set(CMAKE_DISABLE_FIND_PACKAGE_VTK TRUE)
 find_package(PCL 1.13 REQUIRED COMPONENTS common io kdtree search)
 # CGAL adds -frounding-math to its users: link it PRIVATE to the box-fitting code only.
 find_package(CGAL 5.5 REQUIRED)
 include(PsaOpenCV)  # -> psa::opencv
+else()
+  # augment/ declares its OpenCV preview tool unconditionally; an empty stand-in lets it be declared, and the
+  # tool is left out of the build below.
+  add_library(psa::opencv INTERFACE IMPORTED)
+endif()
 
 # The project's version and git revision go into every cache header and --version.
 set(PSA_VERSION ${PROJECT_VERSION})
@@ -43,13 +52,15 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 
 add_subdirectory(common)
 add_subdirectory(data)
-add_subdirectory(preprocess)
+if(NOT PSA_TRAINER_ONLY)
+  add_subdirectory(preprocess)
+endif()
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/augment/CMakeLists.txt)
   add_subdirectory(augment)
 endif()
 
 option(PSA_BUILD_TRAINER "Build the libtorch trainer" ON)
-if(PSA_BUILD_TRAINER)
+if(PSA_BUILD_TRAINER OR PSA_TRAINER_ONLY)
   find_package(Torch REQUIRED)
   add_subdirectory(trainer)
 endif()
@@ -58,5 +69,36 @@ if(PSA_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
   include(GoogleTest)
-  add_subdirectory(tests)
+  if(NOT PSA_TRAINER_ONLY)
+    add_subdirectory(tests)
+  else()
+    # tests/CMakeLists.txt adds every area, the PCL/CGAL/OpenCV ones included: the same helpers here, then
+    # only the areas of this build.
+    get_filename_component(PSA_SHARED_DIR ${PROJECT_SOURCE_DIR}/../shared ABSOLUTE)
+    function(psa_add_test name)
+      cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+      add_executable(${name} ${T_SOURCES})
+      target_link_libraries(${name} PRIVATE ${T_LIBS} psa_test_support GTest::gtest GTest::gtest_main)
+      gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+    endfunction()
+    add_library(psa_test_support STATIC tests/support/test_support.cpp)
+    target_include_directories(psa_test_support PUBLIC tests/support)
+    target_link_libraries(psa_test_support PUBLIC psa_common GTest::gtest)
+    target_compile_definitions(psa_test_support PRIVATE
+      PSA_DEFAULT_SHARED_DIR="${PSA_SHARED_DIR}" PSA_DEFAULT_BIN_DIR="${PROJECT_BINARY_DIR}/bin")
+    foreach(area common cache data synth augment trainer)
+      if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tests/${area}/CMakeLists.txt)
+        add_subdirectory(tests/${area} ${PROJECT_BINARY_DIR}/tests/${area})
+      endif()
+    endforeach()
+  endif()
+endif()
+
+if(PSA_TRAINER_ONLY)
+  # Targets of data/, augment/ and their tests that need PCL or OpenCV stay out of this build.
+  foreach(target psa_data_pcl psa-augment test_data_pcl bench_read_frames test_psa_augment_cli)
+    if(TARGET ${target})
+      set_target_properties(${target} PROPERTIES EXCLUDE_FROM_ALL ON)
+    endif()
+  endforeach()
 endif()

@@ -30,6 +30,10 @@ fi
 if [ -x "$bin/psa-train" ]; then
   echo "== 4. psa-train: short PSA-SC pretraining =="
   "$bin/psa-train" --config "$root/trainer/configs/psa-sc-demo.yaml" --dataset "$out/synthetic" \
-    --clusters "$out/clusters" --boxes "$out/boxes" --out "$out/run-psa-sc"
+    --clusters "$out/clusters" --boxes "$out/boxes" --out "$out/run-psa-sc" --resume
+  # --resume: a rerun of the demo continues (or, when finished, keeps) the run instead of refusing the folder.
+  if [ -x "$bin/psa-plot-log" ]; then
+    "$bin/psa-plot-log" "$out/run-psa-sc/log.jsonl"  # loss.png, lr.png, timing.png beside the log
+  fi
 fi
 echo "demo.sh: done; outputs under $out"

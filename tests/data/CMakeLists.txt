@@ -7,3 +7,8 @@ psa_add_test(test_data_pcl SOURCES test_pcl_formats.cpp LIBS psa_data_pcl)
 # Not a test: times read_frame() on the real frames (docs/datasets.md).
 add_executable(bench_read_frames bench_read_frames.cpp)
 target_link_libraries(bench_read_frames PRIVATE psa_data_pcl)
+# psa-inspect --verify end to end (runs psa-cluster, so only where the preprocessing tools are built).
+if(TARGET psa-cluster AND TARGET psa-inspect)
+  psa_add_test(test_psa_inspect_verify SOURCES test_psa_inspect_verify.cpp LIBS psa_data nlohmann_json::nlohmann_json)
+  add_dependencies(test_psa_inspect_verify psa-inspect psa-cluster)
+endif()

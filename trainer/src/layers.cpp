@@ -31,7 +31,7 @@ SparseBatchNormImpl::SparseBatchNormImpl(int channels, double momentum, double e
 }
 
 SparseTensor SparseBatchNormImpl::forward(const SparseTensor& x) {
-  return batch_norm(x, BatchNormState{weight_, bias_, running_mean_, running_var_, is_training(), momentum_, eps_});
+  return batch_norm(x, BatchNormState{weight_, bias_, running_mean_, running_var_, is_training(), momentum_, eps_, sync_});
 }
 
 ConvBnImpl::ConvBnImpl(int in_channels, int out_channels, SparseConvParams params, bool relu, double bn_momentum, double bn_eps) : relu_(relu) {

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "psa/common/error.hpp"
+#include "psa/trainer/distributed/sync_batch_norm.hpp"
 
 namespace psa::trainer {
 
@@ -31,11 +32,14 @@ SparseTensor dropout(const SparseTensor& x, double p, bool training) {
 }
 
 SparseTensor batch_norm(const SparseTensor& x, const BatchNormState& state) {
-  if (x.rows() == 0) return x;
+  // World size 1 keeps torch's kernel, so single-process numbers stay bit-identical with or without sync.
+  const bool synchronised = state.training && state.sync != nullptr && state.sync->world_size() > 1;
+  if (x.rows() == 0 && !synchronised) return x;
   const std::int64_t c = x.channels();
   for (const at::Tensor* t : {&state.weight, &state.bias, &state.running_mean, &state.running_var})
     if (t->defined() && t->numel() != c)
       throw Error("batch norm parameter has " + std::to_string(t->numel()) + " entries, the features have " + std::to_string(c) + " channels");
+  if (synchronised) return x.with_features(sync_batch_norm(x.features(), state, *state.sync));
   return x.with_features(at::batch_norm(x.features(), state.weight, state.bias, state.running_mean, state.running_var, state.training, state.momentum,
                                         state.eps, /*cudnn_enabled=*/true));
 }

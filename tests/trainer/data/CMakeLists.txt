@@ -1,4 +1,4 @@
-# Pretraining data loader tests (docs/training-data.md): one binary, one CTest entry (libtorch start-up cost).
+# Pretraining data loader tests (docs/training.md): one binary, one CTest entry (libtorch start-up cost).
 psa_add_torch_test(test_trainer_data
   SOURCES pretrain_test_data.cpp test_pretrain_params.cpp test_pretrain_dataset.cpp test_pretrain_collate.cpp
           test_pretrain_loader.cpp test_pretrain_tools.cpp

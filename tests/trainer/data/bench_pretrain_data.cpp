@@ -1,4 +1,4 @@
-// Load-time benchmark of the pretraining data pipeline (numbers in docs/training-data.md):
+// Load-time benchmark of the pretraining data pipeline (numbers in docs/training.md (section "Data loader")):
 //   bench_pretrain_data DATASET CLUSTERS BOXES [samples=8] [workers=2] [lidar_aug=single] [keep_freed_memory=1]
 // Prints the mean wall time per sample of PretrainDataset::load() on this thread, then the loader's throughput
 // with `workers` prefetch threads over batches of 2 scenes.

@@ -1,6 +1,6 @@
 // The loader on datasets made by the real preprocessing tools (psa-synth -> psa-cluster -> psa-fitboxes) and on a
 // real SemanticKITTI frame, with the reference pipeline and beam augmentation: what a training run sees. Also
-// prints the load time per sample that docs/training-data.md quotes.
+// prints the load time per sample that docs/training.md (section "Data loader") quotes.
 #include <gtest/gtest.h>
 
 #include <chrono>

@@ -30,10 +30,15 @@ class SparseBatchNormImpl : public torch::nn::Module {
  public:
   explicit SparseBatchNormImpl(int channels, double momentum = 0.1, double eps = 1e-5);
   SparseTensor forward(const SparseTensor& x);
+  // Training statistics over every rank of `collectives` (nullptr = this process only); see
+  // distributed/sync_batch_norm.hpp. Not owned.
+  void set_sync(const Collectives* collectives) { sync_ = collectives; }
+  const Collectives* sync() const { return sync_; }
 
  private:
   double momentum_, eps_;
   at::Tensor weight_, bias_, running_mean_, running_var_;
+  const Collectives* sync_ = nullptr;
 };
 
 // conv -> BN -> optional ReLU, the unit of the MinkUNet stem, down and up stages.

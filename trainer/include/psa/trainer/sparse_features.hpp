@@ -5,6 +5,7 @@
 
 #include <vector>
 
+#include "psa/trainer/collectives.hpp"
 #include "psa/trainer/sparse_tensor.hpp"
 
 namespace psa::trainer {
@@ -21,9 +22,11 @@ struct BatchNormState {
   bool training = true;     // batch statistics and running-stat updates (true) or running stats (false)
   double momentum = 0.1;    // running-stat update rate; torch / MinkowskiBatchNorm default
   double eps = 1e-5;        // variance floor; torch / MinkowskiBatchNorm default
+  const Collectives* sync = nullptr;  // training statistics over every rank (sync_batch_norm.hpp); null = local
 };
 // Batch norm over all voxels of the batch (MinkowskiBatchNorm = BatchNorm1d on the feature matrix). An empty
-// tensor passes through unchanged.
+// tensor passes through unchanged, except under synchronised statistics with several ranks, where every rank
+// must take part in the collectives.
 SparseTensor batch_norm(const SparseTensor& x, const BatchNormState& state);
 
 // Concatenates features along channels; every tensor must have the same sites (same manager and stride).

@@ -1,5 +1,5 @@
 #pragma once
-// Parameters of the pretraining data pipeline (docs/training-data.md): which frames, how the two views are drawn,
+// Parameters of the pretraining data pipeline (docs/training.md (section "Data loader")): which frames, how the two views are drawn,
 // how they are voxelised, and what to do with frames whose caches are missing or stale. Defaults follow the
 // reference loader (digest §1.3) unless a field's comment says otherwise.
 #include <cstdint>

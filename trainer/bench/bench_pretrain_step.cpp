@@ -1,0 +1,96 @@
+// Per-step time of pretraining, SC vs PSA-SC at the same batch (paper: PSA-SC 2.75 s/iter vs SC 4.1 s, -33%,
+// because a beam-pattern view is sparser; digest §1.6). Each method runs the real training loop (run_pretraining)
+// for warm-up + measured steps in a scratch run folder; the breakdown comes from its log.jsonl.
+//   bench_pretrain_step --dataset D --clusters C --boxes B [--config FILE] [--set k=v] [--steps N] [--warmup W]
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "psa/common/cli.hpp"
+#include "psa/common/error.hpp"
+#include "psa/trainer/runtime.hpp"
+#include "psa/trainer/train/jsonl_log.hpp"
+#include "psa/trainer/train/pretrain_config.hpp"
+#include "psa/trainer/train/pretrain_loop.hpp"
+#include "psa/trainer/train/run_directory.hpp"
+
+namespace fs = std::filesystem;
+using namespace psa::trainer;
+
+namespace {
+
+struct Timing {
+  double data = 0, load = 0, forward = 0, backward = 0, step = 0, voxels = 0;
+  double total() const { return data + forward + backward + step; }
+};
+
+// Means over the log lines after the warm-up steps.
+Timing measure(const psa::config::Tree& base, const std::string& method, const PretrainDataPaths& paths, int warmup, int steps,
+               const fs::path& scratch) {
+  psa::config::Tree tree = base;
+  tree.set("method", method, "bench");
+  tree.set("optim.max_steps", std::to_string(warmup + steps), "bench");
+  tree.set("run.checkpoint_every", "0", "bench");
+  const auto config = train::resolve_pretrain_config(tree);
+  const fs::path dir = scratch / method;
+  fs::remove_all(dir);
+  {
+    train::RunDirectory run(dir, {false, true});
+    train::PretrainRunOptions options;
+    options.quiet = true;
+    train::run_pretraining(config, paths, run, local_collectives(), options);
+  }
+  const auto records = train::JsonlLog::read(dir / "log.jsonl");
+  Timing t;
+  int n = 0;
+  for (const auto& r : records) {
+    if (r.at("step").get<int>() <= warmup) continue;
+    t.data += r.at("ms_data").get<double>();
+    t.load += r.at("ms_load").get<double>();
+    t.forward += r.at("ms_forward").get<double>();
+    t.backward += r.at("ms_backward").get<double>();
+    t.step += r.at("ms_step").get<double>();
+    t.voxels += r.at("voxels_query").get<double>() + r.at("voxels_key").get<double>();
+    ++n;
+  }
+  if (n == 0) throw psa::Error("no measured steps in the log", {(dir / "log.jsonl").string(), ""});
+  for (double* v : {&t.data, &t.load, &t.forward, &t.backward, &t.step, &t.voxels}) *v /= n;
+  fs::remove_all(dir);
+  return t;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  keep_freed_memory_for_reuse();
+  CLI::App app{"Per-step pretraining time, SC vs PSA-SC at the same batch", "bench_pretrain_step"};
+  psa::cli::CommonOptions common;
+  psa::cli::add_common_options(app, common, true, false);
+  std::string dataset, clusters, boxes, scratch = (fs::temp_directory_path() / "psa-bench-pretrain").string();
+  int steps = 5, warmup = 1;
+  app.add_option("--dataset", dataset, "Dataset folder")->required();
+  app.add_option("--clusters", clusters, "Cluster caches")->required();
+  app.add_option("--boxes", boxes, "Box caches")->required();
+  app.add_option("--steps", steps, "Measured steps per method");
+  app.add_option("--warmup", warmup, "Unmeasured steps first");
+  app.add_option("--scratch", scratch, "Scratch folder for the runs");
+  return psa::cli::run(app, argc, argv, common, [&]() -> int {
+    const psa::config::Tree base = common.config_tree();
+    const PretrainDataPaths paths{dataset, clusters, boxes};
+    std::map<std::string, Timing> results;
+    for (const std::string method : {"sc", "psa-sc"}) results[method] = measure(base, method, paths, warmup, steps, scratch);
+    std::printf("%-8s %10s %10s %10s %10s %10s %10s %12s\n", "method", "data_ms", "(load_ms)", "fwd_ms", "bwd_ms", "step_ms", "total_ms",
+                "voxels/step");
+    for (const std::string method : {"sc", "psa-sc"}) {
+      const Timing& t = results[method];
+      std::printf("%-8s %10.1f %10.1f %10.1f %10.1f %10.1f %10.1f %12.0f\n", method.c_str(), t.data, t.load, t.forward, t.backward, t.step,
+                  t.total(), t.voxels);
+    }
+    const double ratio = results["psa-sc"].total() / results["sc"].total();
+    std::printf("psa-sc / sc per-step time: %.3f (%+.1f%%; paper: 2.75 / 4.1 = 0.671, -33%%)\n", ratio, (ratio - 1) * 100);
+    return 0;
+  });
+}

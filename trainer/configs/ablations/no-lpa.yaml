@@ -1,0 +1,3 @@
+# Ablation on top of psa-sc.yaml: box regression only, no LiDAR pattern augmentation.
+#   psa-train --config trainer/configs/psa-sc.yaml --config trainer/configs/ablations/no-lpa.yaml ...
+lpa: off

@@ -1,0 +1,210 @@
+#include "psa/trainer/seg/finetune.hpp"
+
+#include <ATen/ATen.h>
+#include <torch/nn/module.h>
+#include <torch/optim/sgd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <numeric>
+#include <optional>
+
+#include <nlohmann/json.hpp>
+
+#include "psa/augment/random.hpp"
+#include "psa/common/error.hpp"
+#include "psa/common/hash.hpp"
+#include "psa/common/log.hpp"
+#include "psa/common/progress.hpp"
+#include "psa/trainer/sparse_tensor.hpp"
+#include "psa/trainer/train/gradient_clipping.hpp"
+#include "psa/trainer/train/jsonl_log.hpp"
+#include "psa/trainer/train/lr_schedule.hpp"
+#include "psa/trainer/train/training_state.hpp"
+
+namespace psa::trainer::seg {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double ms_since(Clock::time_point start) { return std::chrono::duration<double, std::milli>(Clock::now() - start).count(); }
+
+// The frame order of one epoch: a seeded shuffle, so resuming at (epoch, batch) finds the same frames.
+std::vector<std::size_t> epoch_order(std::size_t frames, std::uint64_t seed, std::int64_t epoch) {
+  std::vector<std::size_t> order(frames);
+  std::iota(order.begin(), order.end(), std::size_t{0});
+  augment::Rng rng(augment::mix_seed(augment::mix_seed(seed, 0x5E6F17E), static_cast<std::uint64_t>(epoch)));
+  for (std::size_t i = frames; i > 1; --i) std::swap(order[i - 1], order[rng.below(i)]);
+  return order;
+}
+
+// Restores the newest readable checkpoint; a torn last.ckpt falls back to the step files.
+std::optional<train::TrainingStateInfo> try_resume(const train::RunDirectory& run, const train::TrainingStateRefs& refs,
+                                                   std::uint64_t config_hash) {
+  for (const std::filesystem::path& file : run.resume_candidates()) {
+    train::TrainingStateInfo info;
+    try {
+      info = train::read_training_state_info(file);
+    } catch (const Error& e) {
+      log::warn("skipping unreadable checkpoint: " + std::string(e.what()));
+      continue;
+    }
+    if (info.config_hash != config_hash)
+      throw UsageError("checkpoint was written under another configuration (config hash " + to_hex(info.config_hash) +
+                           ", this run " + to_hex(config_hash) + "); start a new run folder instead of --resume",
+                       {file.string(), ""});
+    return train::restore_training_state(file, refs);
+  }
+  return std::nullopt;
+}
+
+}  // namespace
+
+void FinetuneParams::validate() const {
+  if (epochs < 1) throw UsageError("train.epochs must be >= 1, got " + std::to_string(epochs));
+  if (batch_size < 1) throw UsageError("train.batch_size must be >= 1, got " + std::to_string(batch_size));
+  if (max_steps < 0) throw UsageError("train.max_steps must be >= 0, got " + std::to_string(max_steps));
+  if (checkpoint_every < 0) throw UsageError("train.checkpoint_every must be >= 0, got " + std::to_string(checkpoint_every));
+  if (log_every < 1) throw UsageError("train.log_every must be >= 1, got " + std::to_string(log_every));
+  if (!std::isfinite(grad_clip)) throw UsageError("train.grad_clip must be finite, got " + std::to_string(grad_clip));
+  sgd.validate();
+}
+
+std::int64_t steps_per_epoch(std::size_t frames, int batch_size) {
+  if (batch_size < 1) throw UsageError("batch size must be >= 1, got " + std::to_string(batch_size));
+  return static_cast<std::int64_t>((frames + static_cast<std::size_t>(batch_size) - 1) / static_cast<std::size_t>(batch_size));
+}
+
+FinetuneResult run_finetune(SegModelImpl& model, const train::RunDirectory& run, const FinetuneInputs& inputs,
+                            const c10::Device& device, bool resume) {
+  const FinetuneParams& p = inputs.train;
+  p.validate();
+  if (inputs.map == nullptr) throw UsageError("fine-tuning needs a learning map");
+  if (inputs.frames.empty()) throw UsageError("the labelled split has no frames; raise --labels-percent or check --dataset");
+  if (model.config().num_classes != inputs.map->num_classes())
+    throw UsageError("model has " + std::to_string(model.config().num_classes) + " classes, the " + inputs.map->dataset() +
+                     " learning map " + std::to_string(inputs.map->num_classes()));
+
+  const std::size_t n = inputs.frames.size();
+  const std::int64_t per_epoch = steps_per_epoch(n, p.batch_size);
+  const std::int64_t total = p.max_steps > 0 ? p.max_steps : per_epoch * p.epochs;
+  train::CosineScheduleParams schedule_params;
+  schedule_params.base_lr = p.sgd.lr;
+  schedule_params.eta_min_ratio = p.eta_min_ratio;
+  schedule_params.total_steps = total;
+  schedule_params.steps_per_epoch = per_epoch;
+  const train::CosineSchedule schedule(schedule_params);
+
+  std::unique_ptr<torch::optim::SGD> optimizer = train::make_sgd(model.parameters(), p.sgd);
+  train::TrainingStateRefs refs;
+  refs.modules = {{"segmodel", &model}};
+  refs.optimizer = optimizer.get();
+
+  FinetuneResult result;
+  result.steps = total;
+  std::int64_t start = 0;
+  if (resume) {
+    if (const auto info = try_resume(run, refs, inputs.config_hash)) {
+      start = info->step;
+      result.resumed_from = start;
+      log::info("resuming at step " + std::to_string(start) + " of " + std::to_string(total));
+    }
+  }
+  train::JsonlLog log_file(run.log_file(), result.resumed_from >= 0 ? std::optional<std::int64_t>(start) : std::nullopt);
+
+  Progress progress("finetune", static_cast<std::size_t>(std::max<std::int64_t>(0, total - start)), progress_mode_for(inputs.quiet));
+  const at::TensorOptions float_options = at::TensorOptions().dtype(at::kFloat).device(device);
+  std::int64_t cached_epoch = -1;
+  std::vector<std::size_t> order;
+  model.train();
+  for (std::int64_t step = start; step < total; ++step) {
+    const Clock::time_point step_start = Clock::now();
+    const std::int64_t epoch = step / per_epoch, batch_in_epoch = step % per_epoch;
+    if (epoch != cached_epoch) order = epoch_order(n, p.seed, epoch), cached_epoch = epoch;
+
+    // Load and augment the batch.
+    const std::size_t first = static_cast<std::size_t>(batch_in_epoch) * static_cast<std::size_t>(p.batch_size);
+    const std::size_t last = std::min(n, first + static_cast<std::size_t>(p.batch_size));
+    std::vector<SegSample> samples;
+    std::int64_t points = 0;
+    for (std::size_t slot = first; slot < last; ++slot) {
+      const data::FrameRef& ref = inputs.frames[order[slot]];
+      const data::Frame frame = data::read_frame(ref);
+      const std::uint64_t seed = augment::mix_seed(augment::mix_seed(p.seed, static_cast<std::uint64_t>(step)), slot - first);
+      try {
+        samples.push_back(make_training_sample(frame, *inputs.map, inputs.data, seed));
+      } catch (const Error& e) {
+        throw e.with_context({ref.points.string(), ref.id});
+      }
+      points += static_cast<std::int64_t>(samples.back().source_point.size());
+    }
+    std::vector<const Voxelization*> voxels;
+    std::vector<std::int64_t> labels;
+    for (const SegSample& s : samples) {
+      voxels.push_back(&s.voxels);
+      labels.insert(labels.end(), s.voxel_label.begin(), s.voxel_label.end());
+    }
+    const double load_ms = ms_since(step_start);
+
+    const VoxelBatch batch = make_voxel_batch(voxels, float_options);
+    const at::Tensor label_tensor =
+        at::from_blob(labels.data(), {static_cast<std::int64_t>(labels.size())}, at::kLong).to(device, /*non_blocking=*/false, /*copy=*/true);
+    optimizer->zero_grad();
+    const at::Tensor logits = model.forward(batch.tensor);
+    const SegLoss loss = segmentation_loss(logits, label_tensor, inputs.loss);
+    const double total_loss = loss.total.item<double>();
+    if (!std::isfinite(total_loss))
+      throw Error("non-finite loss " + std::to_string(total_loss) + " at step " + std::to_string(step + 1) + " (frames " +
+                  samples.front().frame_id + " ...); lower train.lr or check the input for extreme coordinates");
+    loss.total.backward();
+    const double grad_norm = train::clip_gradient_norm(model.parameters(), p.grad_clip);
+    const double lr = schedule.lr_at(step);
+    train::set_learning_rate(*optimizer, lr);
+    optimizer->step();
+    result.last_loss = total_loss;
+
+    const std::int64_t done = step + 1;
+    if (done % p.log_every == 0 || done == total) {
+      log_file.append({{"step", done},
+                       {"epoch", epoch},
+                       {"lr", lr},
+                       {"loss", total_loss},
+                       {"cross_entropy", loss.cross_entropy.item<double>()},
+                       {"lovasz", loss.lovasz.item<double>()},
+                       {"grad_norm", grad_norm},
+                       {"frames", static_cast<std::int64_t>(samples.size())},
+                       {"points", points},
+                       {"voxels", static_cast<std::int64_t>(labels.size())},
+                       {"load_ms", load_ms},
+                       {"step_ms", ms_since(step_start)}});
+    }
+    const bool epoch_end = (done % per_epoch) == 0;
+    if (done == total || (p.checkpoint_every > 0 ? done % p.checkpoint_every == 0 : epoch_end)) {
+      train::TrainingStateInfo info;
+      info.step = done;
+      info.epoch = done / per_epoch;
+      info.batch_in_epoch = done % per_epoch;
+      info.seed = p.seed;
+      info.config_hash = inputs.config_hash;
+      info.extra["tool"] = "psa-finetune";
+      run.write_checkpoint(done, train::serialize_training_state(refs, info), p.keep_checkpoints);
+    }
+    char status[96];
+    std::snprintf(status, sizeof status, "loss %.4f lr %.4g", total_loss, lr);
+    progress.set_status(status);
+    progress.advance();
+  }
+  progress.finish();
+
+  // Export from a CPU copy: archives keep each tensor's device, and psa-eval may run where there is no GPU.
+  model.eval();
+  model.to(c10::Device(c10::kCPU));
+  if (run.writer()) save_seg_model(model, run.export_file("model.pt"));
+  model.to(device);
+  return result;
+}
+
+}  // namespace psa::trainer::seg

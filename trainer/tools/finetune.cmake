@@ -1,0 +1,6 @@
+# psa-finetune (semantic-segmentation fine-tuning) and psa-eval (mIoU, confusion matrix, .label predictions);
+# docs/finetune.md.
+add_executable(psa-finetune ${CMAKE_CURRENT_LIST_DIR}/psa_finetune.cpp)
+target_link_libraries(psa-finetune PRIVATE psa_trainer)
+add_executable(psa-eval ${CMAKE_CURRENT_LIST_DIR}/psa_eval.cpp)
+target_link_libraries(psa-eval PRIVATE psa_trainer)

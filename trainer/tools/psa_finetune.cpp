@@ -1,0 +1,208 @@
+// psa-finetune: semantic-segmentation fine-tuning of a (pretrained or fresh) MinkUNet with a Linear head on a
+// low-label split (docs/finetune.md, digest §1.7).
+#include <ATen/Context.h>
+#include <torch/nn/module.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <numbers>
+#include <string>
+
+#include "psa/common/atomic_file.hpp"
+#include "psa/common/cli.hpp"
+#include "psa/common/error.hpp"
+#include "psa/common/hash.hpp"
+#include "psa/common/log.hpp"
+#include "psa/data/dataset.hpp"
+#include "psa/data/learning_map.hpp"
+#include "psa/trainer/checkpoint.hpp"
+#include "psa/trainer/runtime.hpp"
+#include "psa/trainer/seg/finetune.hpp"
+#include "psa/trainer/seg/label_split.hpp"
+#include "psa/trainer/seg/seg_model.hpp"
+#include "psa/trainer/train/run_directory.hpp"
+
+namespace fs = std::filesystem;
+namespace seg = psa::trainer::seg;
+
+namespace {
+
+// Every key of the fine-tuning configuration (trainer/configs/finetune*.yaml).
+struct FinetuneConfig {
+  std::string model_variant = "reference";  // backbone when --pretrained none: reference | minkunet14 | tiny
+  std::string learning_map = "auto";        // semantickitti | nuscenes | waymo | auto (from the frame format)
+  std::vector<int> train_sequences = {0, 1, 2, 3, 4, 5, 6, 7, 9, 10};  // SemanticKITTI train (digest §1.7); [] = all
+  std::string voxel_rounding = "nearest";   // coordinate = round(xyz / voxel) as the reference (digest §1.3)
+  int split_interval = 0;                   // 0 = from the dataset and --labels-percent (digest §1.7)
+  seg::SegDataParams data;
+  seg::SegLossParams loss;
+  seg::FinetuneParams train;
+
+  psa::config::Params params() {
+    psa::config::Params p;
+    p.add_choice("model.variant", &model_variant, {"reference", "minkunet14", "tiny"},
+                 "backbone when --pretrained none (with a checkpoint its stored variant is used)");
+    p.add_choice("data.learning_map", &learning_map, {"auto", "semantickitti", "nuscenes", "waymo"},
+                 "class table; auto = from the frame format");
+    p.add("data.train_sequences", &train_sequences, "sequences fine-tuned on ([] = every frame)");
+    p.add("data.voxel_size", &data.voxel.voxel_size, "voxel edge, metres (digest §1.7: 0.1)");
+    p.add_choice("data.voxel_rounding", &voxel_rounding, {"nearest", "floor"}, "xyz / voxel_size -> integer");
+    p.add("data.max_points", &data.max_points, "points sampled per training frame (digest §1.7: 80000; 0 = all)");
+    p.add("data.augment.enabled", &data.augment.enabled, "train-time flips, rotation, scaling");
+    p.add("data.augment.flip_x_probability", &data.augment.flip_x_probability, "y -> -y probability (0.5)");
+    p.add("data.augment.flip_y_probability", &data.augment.flip_y_probability, "x -> -x probability (0.5)");
+    p.add("data.augment.max_rotation_deg", &data.augment.max_rotation_deg, "rotation about z, +-degrees (45)");
+    p.add("data.augment.scale_min", &data.augment.scale_min, "smallest scaling factor (0.95)");
+    p.add("data.augment.scale_max", &data.augment.scale_max, "largest scaling factor (1.05)");
+    p.add("split.interval", &split_interval, "labelled-frame interval; 0 = from dataset and --labels-percent");
+    p.add("loss.cross_entropy_weight", &loss.cross_entropy_weight, "CE weight (digest §1.7: 1)");
+    p.add("loss.lovasz_weight", &loss.lovasz_weight, "Lovasz-softmax weight (digest §1.7: 1)");
+    p.add("train.epochs", &train.epochs, "passes over the labelled split (1 %: 100, 5 %: 50)");
+    p.add("train.batch_size", &train.batch_size, "frames per step (digest §1.7: 16)");
+    p.add("train.max_steps", &train.max_steps, "stop after this many steps; 0 = epochs x steps per epoch");
+    p.add("train.lr", &train.sgd.lr, "peak learning rate (digest §1.7: 0.24)");
+    p.add("train.momentum", &train.sgd.momentum, "SGD momentum (0.9)");
+    p.add("train.nesterov", &train.sgd.nesterov, "Nesterov momentum (true)");
+    p.add("train.weight_decay", &train.sgd.weight_decay, "L2 weight decay (1e-4)");
+    p.add("train.eta_min_ratio", &train.eta_min_ratio, "cosine floor as a share of lr (1e-5)");
+    p.add("train.grad_clip", &train.grad_clip, "max gradient L2 norm (10; <= 0 off)");
+    p.add("train.seed", &train.seed, "data order, sampling, augmentation and head initialisation");
+    p.add("train.checkpoint_every", &train.checkpoint_every, "steps between checkpoints; 0 = every epoch end");
+    p.add("train.keep_checkpoints", &train.keep_checkpoints, "step checkpoints kept besides last.ckpt");
+    p.add("train.log_every", &train.log_every, "steps between log.jsonl lines");
+    return p;
+  }
+};
+
+psa::trainer::MinkUNetConfig variant_config(const std::string& name) {
+  if (name == "minkunet14") return psa::trainer::MinkUNetConfig::minkunet14();
+  if (name == "tiny") return psa::trainer::MinkUNetConfig::tiny();
+  return psa::trainer::MinkUNetConfig::reference();
+}
+
+std::string learning_map_for(const std::string& configured, const std::vector<psa::data::FrameRef>& frames) {
+  if (configured != "auto") return configured;
+  if (frames.empty()) return "semantickitti";
+  switch (psa::data::resolve_frame_format(frames.front())) {
+    case psa::data::FrameFormat::nuscenes: return "nuscenes";
+    case psa::data::FrameFormat::waymo: return "waymo";
+    default: return "semantickitti";
+  }
+}
+
+c10::Device parse_device(const std::string& name) {
+  if (name == "cpu") return c10::Device(c10::kCPU);
+  if (name == "cuda") return c10::Device(c10::kCUDA);
+  throw psa::UsageError("--device must be cpu or cuda, got '" + name + "'");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Fine-tune MinkUNet + Linear head for semantic segmentation on a low-label split (docs/finetune.md).", "psa-finetune"};
+  psa::cli::CommonOptions common;
+  std::string dataset, pretrained, out, device_name = "cpu";
+  double labels_percent = 1.0;
+  bool resume = false, print_config = false;
+  int threads = 0;
+  app.add_option("--dataset", dataset, "Labelled dataset (SemanticKITTI layout, nuScenes, Waymo; docs/datasets.md)")->required();
+  app.add_option("--pretrained", pretrained, "MinkUNet checkpoint (psa-train's backbone.pt) or 'none' for scratch")->required();
+  app.add_option("--labels-percent", labels_percent, "Share of labelled frames, (0, 100] (1 and 5 in the paper)");
+  app.add_option("--out", out, "Run folder (config.yaml, label_split.txt, log.jsonl, checkpoints/, model.pt)")->required();
+  app.add_flag("--resume", resume, "Continue the run in --out from its newest checkpoint");
+  app.add_option("--device", device_name, "cpu or cuda");
+  app.add_option("--threads", threads, "Compute threads (0 = every CPU available)");
+  app.add_flag("--print-config", print_config, "Print the resolved configuration and exit");
+  psa::cli::add_common_options(app, common, /*with_config=*/true, /*with_jobs=*/false);
+
+  return psa::cli::run(app, argc, argv, common, [&] {
+    psa::trainer::keep_freed_memory_for_reuse();
+    FinetuneConfig cfg;
+    psa::config::Params params = cfg.params();
+    params.apply(common.config_tree());
+    cfg.data.voxel.rounding = psa::trainer::parse_voxel_rounding(cfg.voxel_rounding);
+    if (print_config) {
+      std::fputs(params.to_yaml().c_str(), stdout);
+      return 0;
+    }
+    cfg.train.validate();
+    const c10::Device device = parse_device(device_name);
+    psa::trainer::set_compute_threads(threads);
+
+    // Frames and the label split, before anything is written, so a bad dataset leaves no run folder behind.
+    const std::vector<psa::data::FrameRef> all_frames = psa::data::discover_frames(dataset);
+    const std::vector<psa::data::FrameRef> train_frames = seg::filter_sequences(all_frames, cfg.train_sequences);
+    if (train_frames.empty())
+      throw psa::UsageError("no frame of " + dataset + " lies in data.train_sequences (" + std::to_string(all_frames.size()) +
+                            " frames found); set data.train_sequences=[] to use all");
+    seg::LabelSplitParams split_params;
+    split_params.percent = labels_percent;
+    split_params.dataset = learning_map_for(cfg.learning_map, train_frames);
+    split_params.interval = cfg.split_interval;
+    const seg::LabelSplit split = seg::select_label_split(train_frames, split_params);
+    const psa::data::LearningMap& map = psa::data::learning_map(split_params.dataset);
+
+    seg::SegModelConfig model_config;
+    model_config.num_classes = map.num_classes();
+    model_config.dataset = split_params.dataset;
+    std::string backbone_source = "none";
+    if (pretrained == "none") {
+      model_config.backbone = variant_config(cfg.model_variant);
+    } else {
+      model_config.backbone = psa::trainer::read_checkpoint_config(pretrained);
+      const psa::FileIdentity id = psa::file_identity(pretrained);
+      backbone_source = pretrained + " (" + std::to_string(id.size) + " bytes, xxh3 " + psa::to_hex(id.hash) + ")";
+    }
+    if (model_config.backbone.in_channels != psa::trainer::Voxelization::kFeatureCount)
+      throw psa::UsageError("backbone takes " + std::to_string(model_config.backbone.in_channels) + " input channels, the data gives " +
+                            std::to_string(psa::trainer::Voxelization::kFeatureCount) + " (x, y, z, intensity)");
+
+    // The resolved configuration plus everything else that decides the run; its hash guards --resume.
+    std::string resolved = params.to_yaml();
+    resolved += "# run\ndataset: " + fs::absolute(dataset).lexically_normal().string() + "\npretrained: " + backbone_source +
+                "\nlabels_percent: " + std::to_string(labels_percent) + "\nlearning_map_resolved: " + split_params.dataset +
+                "\nbackbone: \"" + model_config.backbone.describe() + "\"\nnum_classes: " + std::to_string(model_config.num_classes) + "\n";
+    const std::uint64_t config_hash = psa::hash64(resolved);
+
+    psa::trainer::train::RunDirectory run(out, {resume, true});
+    if (const auto stored = run.stored_config(); stored && *stored != resolved)
+      throw psa::UsageError("the run in " + out + " was started with another configuration (compare its config.yaml); "
+                            "use a new --out or the same options");
+    run.write_config(resolved);
+    const std::string split_text = seg::label_split_text(train_frames, split, split_params);
+    psa::write_file_atomic(run.export_file("label_split.txt"), split_text);
+    psa::log::info("label split: " + std::to_string(split.frames.size()) + " of " + std::to_string(train_frames.size()) +
+                   " frames (interval " + std::to_string(split.interval) + " in each sequence, " + split_params.dataset + ", " +
+                   std::to_string(labels_percent) + " %), written to " + run.export_file("label_split.txt").string());
+    if (!common.quiet) {
+      std::printf("label split: %zu frames, interval %d:", split.frames.size(), split.interval);
+      for (std::size_t i = 0; i < split.frames.size() && i < 20; ++i) std::printf(" %s", train_frames[split.frames[i]].id.c_str());
+      std::printf("%s\n", split.frames.size() > 20 ? " ..." : "");
+    }
+
+    at::manual_seed(cfg.train.seed);  // head initialisation (and any backbone built from scratch)
+    seg::SegModel model(model_config);
+    if (pretrained != "none") {
+      seg::load_pretrained_backbone(*model, pretrained);
+      psa::log::info("backbone from " + backbone_source + ": " + model_config.backbone.describe());
+    } else {
+      psa::log::info("backbone from scratch: " + model_config.backbone.describe());
+    }
+    model->to(device);
+
+    seg::FinetuneInputs inputs;
+    for (std::size_t i : split.frames) inputs.frames.push_back(train_frames[i]);
+    inputs.map = &map;
+    inputs.data = cfg.data;
+    inputs.loss = cfg.loss;
+    inputs.loss.ignore_index = map.ignore_id();
+    inputs.train = cfg.train;
+    inputs.config_hash = config_hash;
+    inputs.quiet = common.quiet;
+    const seg::FinetuneResult result = seg::run_finetune(*model, run, inputs, device, resume);
+    psa::log::info("fine-tuned " + std::to_string(result.steps) + " steps" +
+                   (result.resumed_from >= 0 ? " (resumed at " + std::to_string(result.resumed_from) + ")" : std::string()) +
+                   "; model in " + run.export_file("model.pt").string());
+    return 0;
+  });
+}
