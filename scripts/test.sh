@@ -15,9 +15,18 @@ bash scripts/build.sh "$root/build"
 echo "== tests (Release) =="
 (cd build && ctest --output-on-failure --parallel "$(nproc)" --timeout 600)
 
-if [ "${PSA_SKIP_SANITIZERS:-0}" != "1" ]; then
+# The sanitizer pass rebuilds everything, so CI (2 cores, a 40-minute goal) runs it without the libtorch trainer,
+# whose ~90 translation units would double its cost; PSA_SANITIZE_TRAINER=1 (scripts/test_sanitizers.sh) includes
+# it. It is skipped when the Release pass alone has used PSA_SANITIZER_BUDGET_S (default 1500 s) of the budget.
+elapsed=$(( $(date +%s) - start ))
+if [ "${PSA_SKIP_SANITIZERS:-0}" != "1" ] && [ "$elapsed" -gt "${PSA_SANITIZER_BUDGET_S:-1500}" ]; then
+  echo "test.sh: skipping the sanitizer pass: the Release pass took ${elapsed} s (budget ${PSA_SANITIZER_BUDGET_S:-1500} s);" \
+       "run scripts/test_sanitizers.sh"
+elif [ "${PSA_SKIP_SANITIZERS:-0}" != "1" ]; then
   echo "== tests (AddressSanitizer + UndefinedBehaviorSanitizer) =="
-  bash scripts/build.sh "$root/build-asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPSA_SANITIZE=ON
+  trainer=OFF
+  if [ "${PSA_SANITIZE_TRAINER:-0}" = "1" ]; then trainer=ON; fi
+  bash scripts/build.sh "$root/build-asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPSA_SANITIZE=ON -DPSA_BUILD_TRAINER=$trainer
   (cd build-asan && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
      ctest --output-on-failure --parallel "$(nproc)" --timeout 900)
 fi

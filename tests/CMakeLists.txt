@@ -22,6 +22,9 @@ foreach(area common cache data synth preprocess boxes trainer augment viz fuzz r
   if(area STREQUAL "trainer" AND NOT TARGET psa_trainer)
     continue()  # -DPSA_BUILD_TRAINER=OFF
   endif()
+  if(PSA_TRAINER_ONLY AND area MATCHES "^(preprocess|boxes|viz|fuzz|reliability)$")
+    continue()  # the trainer-only (GPU) build has no PCL, CGAL or OpenCV
+  endif()
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()

@@ -106,6 +106,15 @@ TEST(FeatureOps, BatchNormMatchesTheFormulaAndTracksRunningStats) {
   EXPECT_THROW(batch_norm(t, s), Error);
 }
 
+TEST(FeatureOps, BatchNormOfOneRowKeepsTheRunningStatisticsFinite) {
+  const SparseTensor one(at::tensor({0, 1, 2, 3}, at::kInt).reshape({1, 4}), at::tensor({3.0, -1.0}, kDouble).reshape({1, 2}));
+  BatchNormState s{at::full({2}, 2.0, kDouble), at::full({2}, 0.5, kDouble), at::full({2}, 0.25, kDouble), at::full({2}, 4.0, kDouble), true, 0.1, 1e-5};
+  const at::Tensor y = batch_norm(one, s).features();
+  EXPECT_LE(test_util::max_abs_diff(y, at::full({1, 2}, 0.5, kDouble)), 1e-12);  // (x - mean) = 0, so beta
+  EXPECT_TRUE(at::equal(s.running_mean, at::full({2}, 0.25, kDouble)));
+  EXPECT_TRUE(at::equal(s.running_var, at::full({2}, 4.0, kDouble)));
+}
+
 TEST(FeatureOps, ReluDropoutCatAndAdd) {
   const at::Tensor coords = test_util::random_coordinates(2, 5, 0.5, {4, 4, 4}, 10);
   const SparseTensor a(coords, at::randn({coords.size(0), 3}, kDouble));

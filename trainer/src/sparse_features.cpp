@@ -40,6 +40,13 @@ SparseTensor batch_norm(const SparseTensor& x, const BatchNormState& state) {
     if (t->defined() && t->numel() != c)
       throw Error("batch norm parameter has " + std::to_string(t->numel()) + " entries, the features have " + std::to_string(c) + " channels");
   if (synchronised) return x.with_features(sync_batch_norm(x.features(), state, *state.sync));
+  if (state.training && x.rows() == 1) {
+    // One voxel (a tiny scene's deepest level): its unbiased variance is 0/0, which would write NaN into the running
+    // variance and poison every later evaluation. Normalise with the batch statistics (the output is beta) and leave
+    // the running statistics as they are.
+    return x.with_features(at::batch_norm(x.features(), state.weight, state.bias, {}, {}, /*training=*/true, state.momentum,
+                                          state.eps, /*cudnn_enabled=*/true));
+  }
   return x.with_features(at::batch_norm(x.features(), state.weight, state.bias, state.running_mean, state.running_var, state.training, state.momentum,
                                         state.eps, /*cudnn_enabled=*/true));
 }

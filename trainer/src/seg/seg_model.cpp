@@ -9,65 +9,29 @@
 #include "psa/common/atomic_file.hpp"
 #include "psa/common/error.hpp"
 #include "psa/trainer/checkpoint.hpp"
+#include "../archive_format.hpp"
 
 namespace psa::trainer::seg {
 
 namespace {
 
 constexpr const char* kFormat = "psa-ssl/segmodel";
-
-std::vector<std::int64_t> to_int64(const std::vector<int>& v) { return {v.begin(), v.end()}; }
-
-std::vector<int> to_int(const std::vector<std::int64_t>& v) {
-  std::vector<int> out;
-  for (std::int64_t x : v) out.push_back(static_cast<int>(x));
-  return out;
-}
+constexpr const char* kWhat = "segmentation model";
 
 ErrorContext in_file(const std::filesystem::path& file) { return {file.string(), ""}; }
 
-c10::IValue read_value(torch::serialize::InputArchive& archive, const std::string& key, const std::filesystem::path& file) {
-  c10::IValue value;
-  if (!archive.try_read(key, value)) throw Error("segmentation model has no '" + key + "' entry", in_file(file));
-  return value;
-}
-
 torch::serialize::InputArchive open_archive(const std::filesystem::path& file) {
-  const std::string bytes = read_file(file);
-  torch::serialize::InputArchive archive;
-  try {
-    std::istringstream in(bytes);
-    archive.load_from(in);
-  } catch (const std::exception& e) {
-    throw Error("cannot read segmentation model (" + std::to_string(bytes.size()) + " bytes; truncated or not a libtorch archive): " +
-                    std::string(e.what()).substr(0, 200),
-                in_file(file));
-  }
-  const c10::IValue format = read_value(archive, "format", file);
-  if (!format.isString() || format.toStringRef() != kFormat)
-    throw Error("file format is not '" + std::string(kFormat) + "'" +
-                    (format.isString() ? " (it is '" + format.toStringRef() + "')" : std::string()),
-                in_file(file));
-  const c10::IValue version = read_value(archive, "version", file);
-  if (!version.isInt() || version.toInt() < 1 || version.toInt() > kSegModelVersion)
-    throw Error("segmentation model layout version " + (version.isInt() ? std::to_string(version.toInt()) : std::string("?")) +
-                    " is not supported by this build (reads 1.." + std::to_string(kSegModelVersion) + ")",
-                in_file(file));
-  return archive;
+  return archive::open(file, kFormat, kSegModelVersion, kWhat);
 }
 
 SegModelConfig read_config(torch::serialize::InputArchive& archive, const std::filesystem::path& file) {
   torch::serialize::InputArchive config;
   if (!archive.try_read("config", config)) throw Error("segmentation model has no 'config' section", in_file(file));
   SegModelConfig c;
+  c.backbone = archive::read_backbone_config(config, file, kWhat);
   try {
-    c.backbone.in_channels = static_cast<int>(read_value(config, "in_channels", file).toInt());
-    c.backbone.widths = to_int(read_value(config, "widths", file).toIntVector());
-    c.backbone.blocks = to_int(read_value(config, "blocks", file).toIntVector());
-    c.backbone.bn_momentum = read_value(config, "bn_momentum", file).toDouble();
-    c.backbone.bn_eps = read_value(config, "bn_eps", file).toDouble();
-    c.num_classes = static_cast<int>(read_value(config, "num_classes", file).toInt());
-    c.dataset = read_value(config, "dataset", file).toStringRef();
+    c.num_classes = static_cast<int>(archive::read_value(config, "num_classes", file, kWhat).toInt());
+    c.dataset = archive::read_value(config, "dataset", file, kWhat).toStringRef();
   } catch (const c10::Error& e) {
     throw Error("segmentation model config has a malformed entry: " + std::string(e.what_without_backtrace()).substr(0, 200), in_file(file));
   }
@@ -108,14 +72,9 @@ void load_pretrained_backbone(SegModelImpl& model, const std::filesystem::path& 
 void save_seg_model(const SegModelImpl& model, const std::filesystem::path& file) {
   const SegModelConfig& c = model.config();
   torch::serialize::OutputArchive archive;
-  archive.write("format", c10::IValue(std::string(kFormat)));
-  archive.write("version", c10::IValue(kSegModelVersion));
+  archive::write_header(archive, kFormat, kSegModelVersion);
   torch::serialize::OutputArchive config;
-  config.write("in_channels", c10::IValue(static_cast<std::int64_t>(c.backbone.in_channels)));
-  config.write("widths", c10::IValue(to_int64(c.backbone.widths)));
-  config.write("blocks", c10::IValue(to_int64(c.backbone.blocks)));
-  config.write("bn_momentum", c10::IValue(c.backbone.bn_momentum));
-  config.write("bn_eps", c10::IValue(c.backbone.bn_eps));
+  archive::write_backbone_config(config, c.backbone);
   config.write("num_classes", c10::IValue(static_cast<std::int64_t>(c.num_classes)));
   config.write("dataset", c10::IValue(c.dataset));
   archive.write("config", config);
