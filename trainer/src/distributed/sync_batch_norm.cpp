@@ -24,11 +24,12 @@ at::Tensor sync_batch_norm(const at::Tensor& features, const BatchNormState& sta
   at::Tensor out = centred * at::rsqrt(var + state.eps);
   if (state.weight.defined()) out = out * state.weight;
   if (state.bias.defined()) out = out + state.bias;
-  if (state.training) {
+  // torch keeps the unbiased variance, which a single row does not have; as in the local one-row case
+  // (sparse_features.cpp), such a batch leaves both running statistics alone.
+  if (state.training && total_rows > 1) {
     at::NoGradGuard no_grad;
     if (state.running_mean.defined()) state.running_mean.mul_(1 - state.momentum).add_(mean.detach(), state.momentum);
-    // torch keeps the unbiased variance; a single row has none to keep.
-    if (state.running_var.defined() && total_rows > 1)
+    if (state.running_var.defined())
       state.running_var.mul_(1 - state.momentum).add_(var.detach() * (total_rows / (total_rows - 1)), state.momentum);
   }
   return out;

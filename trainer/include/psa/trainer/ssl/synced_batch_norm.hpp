@@ -1,9 +1,8 @@
 #pragma once
-// BatchNorm1d whose training statistics cover the rows of every rank (SyncBN, as the PSA box head uses). Each
-// rank computes per-channel sum, sum of squares and its row count, sums them over ranks in one
-// Collectives::all_reduce_sum_differentiable call, and normalises with the global mean and biased variance; the
-// differentiable reduction makes the backward pass account for every rank's rows. With one rank this is
-// torch::nn::BatchNorm1d in train mode (same output, gradients and running statistics).
+// BatchNorm1d whose training statistics cover the rows of every rank (SyncBN, as the PSA box head uses): a module
+// holding the parameters and running statistics around sync_batch_norm (distributed/sync_batch_norm.hpp), the same
+// statistics code the backbone's synchronised batch norm uses. With one rank this is torch::nn::BatchNorm1d in train
+// mode (same output, gradients and running statistics); a batch of one row leaves the running statistics alone.
 #include <ATen/core/Tensor.h>
 #include <torch/nn/module.h>
 #include <torch/nn/pimpl.h>
