@@ -8,6 +8,8 @@
 #include <numbers>
 #include <string>
 
+#include "psa/trainer/distributed/data_parallel.hpp"
+#include "psa/trainer/distributed/distributed_options.hpp"
 #include "psa/common/atomic_file.hpp"
 #include "psa/common/cli.hpp"
 #include "psa/common/error.hpp"
@@ -113,6 +115,8 @@ int main(int argc, char** argv) {
   app.add_option("--device", device_name, "cpu or cuda");
   app.add_option("--threads", threads, "Compute threads (0 = every CPU available)");
   app.add_flag("--print-config", print_config, "Print the resolved configuration and exit");
+  psa::trainer::DistributedOptions distributed;
+  psa::trainer::add_distributed_options(app, distributed);
   psa::cli::add_common_options(app, common, /*with_config=*/true, /*with_jobs=*/false);
 
   return psa::cli::run(app, argc, argv, common, [&] {
@@ -164,17 +168,20 @@ int main(int argc, char** argv) {
                 "\nbackbone: \"" + model_config.backbone.describe() + "\"\nnum_classes: " + std::to_string(model_config.num_classes) + "\n";
     const std::uint64_t config_hash = psa::hash64(resolved);
 
-    psa::trainer::train::RunDirectory run(out, {resume, true});
+    // Data parallelism as in psa-train (docs/distributed.md): rank 0 alone writes the run folder.
+    psa::trainer::DataParallel data_parallel(psa::trainer::resolve_distributed_options(distributed));
+    const bool writer = data_parallel.is_writer();
+    psa::trainer::train::RunDirectory run(out, {resume, writer});
     if (const auto stored = run.stored_config(); stored && *stored != resolved)
       throw psa::UsageError("the run in " + out + " was started with another configuration (compare its config.yaml); "
                             "use a new --out or the same options");
     run.write_config(resolved);
     const std::string split_text = seg::label_split_text(train_frames, split, split_params);
-    psa::write_file_atomic(run.export_file("label_split.txt"), split_text);
+    if (writer) psa::write_file_atomic(run.export_file("label_split.txt"), split_text);
     psa::log::info("label split: " + std::to_string(split.frames.size()) + " of " + std::to_string(train_frames.size()) +
                    " frames (interval " + std::to_string(split.interval) + " in each sequence, " + split_params.dataset + ", " +
                    std::to_string(labels_percent) + " %), written to " + run.export_file("label_split.txt").string());
-    if (!common.quiet) {
+    if (!common.quiet && writer) {
       std::printf("label split: %zu frames, interval %d:", split.frames.size(), split.interval);
       for (std::size_t i = 0; i < split.frames.size() && i < 20; ++i) std::printf(" %s", train_frames[split.frames[i]].id.c_str());
       std::printf("%s\n", split.frames.size() > 20 ? " ..." : "");
@@ -199,7 +206,12 @@ int main(int argc, char** argv) {
     inputs.train = cfg.train;
     inputs.config_hash = config_hash;
     inputs.quiet = common.quiet;
-    const seg::FinetuneResult result = seg::run_finetune(*model, run, inputs, device, resume);
+    seg::FinetuneHooks hooks;
+    hooks.model_ready = [&](seg::SegModelImpl& m) { data_parallel.model_ready(m, m.parameters()); };
+    hooks.before_backward = [&] { data_parallel.before_backward(); };
+    hooks.after_backward = [&] { data_parallel.after_backward(); };
+    const seg::FinetuneResult result =
+        seg::run_finetune(*model, run, inputs, device, resume, data_parallel.collectives(), hooks);
     psa::log::info("fine-tuned " + std::to_string(result.steps) + " steps" +
                    (result.resumed_from >= 0 ? " (resumed at " + std::to_string(result.resumed_from) + ")" : std::string()) +
                    "; model in " + run.export_file("model.pt").string());

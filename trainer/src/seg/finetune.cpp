@@ -79,7 +79,7 @@ std::int64_t steps_per_epoch(std::size_t frames, int batch_size) {
 }
 
 FinetuneResult run_finetune(SegModelImpl& model, const train::RunDirectory& run, const FinetuneInputs& inputs,
-                            const c10::Device& device, bool resume) {
+                            const c10::Device& device, bool resume, const Collectives& collectives, const FinetuneHooks& hooks) {
   const FinetuneParams& p = inputs.train;
   p.validate();
   if (inputs.map == nullptr) throw UsageError("fine-tuning needs a learning map");
@@ -89,7 +89,10 @@ FinetuneResult run_finetune(SegModelImpl& model, const train::RunDirectory& run,
                      " learning map " + std::to_string(inputs.map->num_classes()));
 
   const std::size_t n = inputs.frames.size();
-  const std::int64_t per_epoch = steps_per_epoch(n, p.batch_size);
+  const int world = collectives.world_size(), rank = collectives.rank();
+  const bool writer = run.writer() && rank == 0;
+  const std::size_t global_batch = static_cast<std::size_t>(p.batch_size) * static_cast<std::size_t>(world);
+  const std::int64_t per_epoch = steps_per_epoch(n, static_cast<int>(global_batch));
   const std::int64_t total = p.max_steps > 0 ? p.max_steps : per_epoch * p.epochs;
   train::CosineScheduleParams schedule_params;
   schedule_params.base_lr = p.sgd.lr;
@@ -113,9 +116,12 @@ FinetuneResult run_finetune(SegModelImpl& model, const train::RunDirectory& run,
       log::info("resuming at step " + std::to_string(start) + " of " + std::to_string(total));
     }
   }
-  train::JsonlLog log_file(run.log_file(), result.resumed_from >= 0 ? std::optional<std::int64_t>(start) : std::nullopt);
+  if (hooks.model_ready) hooks.model_ready(model);
+  std::optional<train::JsonlLog> log_file;
+  if (writer) log_file.emplace(run.log_file(), result.resumed_from >= 0 ? std::optional<std::int64_t>(start) : std::nullopt);
 
-  Progress progress("finetune", static_cast<std::size_t>(std::max<std::int64_t>(0, total - start)), progress_mode_for(inputs.quiet));
+  Progress progress("finetune", static_cast<std::size_t>(std::max<std::int64_t>(0, total - start)),
+                    progress_mode_for(inputs.quiet || !writer));
   const at::TensorOptions float_options = at::TensorOptions().dtype(at::kFloat).device(device);
   std::int64_t cached_epoch = -1;
   std::vector<std::size_t> order;
@@ -126,14 +132,18 @@ FinetuneResult run_finetune(SegModelImpl& model, const train::RunDirectory& run,
     if (epoch != cached_epoch) order = epoch_order(n, p.seed, epoch), cached_epoch = epoch;
 
     // Load and augment the batch.
-    const std::size_t first = static_cast<std::size_t>(batch_in_epoch) * static_cast<std::size_t>(p.batch_size);
-    const std::size_t last = std::min(n, first + static_cast<std::size_t>(p.batch_size));
+    // This rank's block of the global batch. A block past the end of a short last batch wraps to the epoch's first
+    // frames, so every rank has frames to take part in the collectives; one process never wraps.
+    const std::size_t global_first = static_cast<std::size_t>(batch_in_epoch) * global_batch;
+    const std::size_t first = global_first + static_cast<std::size_t>(rank) * static_cast<std::size_t>(p.batch_size);
+    const std::size_t last = first < n ? std::min(n, first + static_cast<std::size_t>(p.batch_size)) : first + 1;
     std::vector<SegSample> samples;
     std::int64_t points = 0;
     for (std::size_t slot = first; slot < last; ++slot) {
-      const data::FrameRef& ref = inputs.frames[order[slot]];
+      const data::FrameRef& ref = inputs.frames[order[slot % n]];
       const data::Frame frame = data::read_frame(ref);
-      const std::uint64_t seed = augment::mix_seed(augment::mix_seed(p.seed, static_cast<std::uint64_t>(step)), slot - first);
+      const std::uint64_t seed =
+          augment::mix_seed(augment::mix_seed(p.seed, static_cast<std::uint64_t>(step)), slot - global_first);
       try {
         samples.push_back(make_training_sample(frame, *inputs.map, inputs.data, seed));
       } catch (const Error& e) {
@@ -159,7 +169,9 @@ FinetuneResult run_finetune(SegModelImpl& model, const train::RunDirectory& run,
     if (!std::isfinite(total_loss))
       throw Error("non-finite loss " + std::to_string(total_loss) + " at step " + std::to_string(step + 1) + " (frames " +
                   samples.front().frame_id + " ...); lower train.lr or check the input for extreme coordinates");
+    if (hooks.before_backward) hooks.before_backward();
     loss.total.backward();
+    if (hooks.after_backward) hooks.after_backward();
     const double grad_norm = train::clip_gradient_norm(model.parameters(), p.grad_clip);
     const double lr = schedule.lr_at(step);
     train::set_learning_rate(*optimizer, lr);
@@ -167,8 +179,8 @@ FinetuneResult run_finetune(SegModelImpl& model, const train::RunDirectory& run,
     result.last_loss = total_loss;
 
     const std::int64_t done = step + 1;
-    if (done % p.log_every == 0 || done == total) {
-      log_file.append({{"step", done},
+    if (log_file && (done % p.log_every == 0 || done == total)) {
+      log_file->append({{"step", done},
                        {"epoch", epoch},
                        {"lr", lr},
                        {"loss", total_loss},
@@ -182,7 +194,7 @@ FinetuneResult run_finetune(SegModelImpl& model, const train::RunDirectory& run,
                        {"step_ms", ms_since(step_start)}});
     }
     const bool epoch_end = (done % per_epoch) == 0;
-    if (done == total || (p.checkpoint_every > 0 ? done % p.checkpoint_every == 0 : epoch_end)) {
+    if (writer && (done == total || (p.checkpoint_every > 0 ? done % p.checkpoint_every == 0 : epoch_end))) {
       train::TrainingStateInfo info;
       info.step = done;
       info.epoch = done / per_epoch;
@@ -202,7 +214,7 @@ FinetuneResult run_finetune(SegModelImpl& model, const train::RunDirectory& run,
   // Export from a CPU copy: archives keep each tensor's device, and psa-eval may run where there is no GPU.
   model.eval();
   model.to(c10::Device(c10::kCPU));
-  if (run.writer()) save_seg_model(model, run.export_file("model.pt"));
+  if (writer) save_seg_model(model, run.export_file("model.pt"));
   model.to(device);
   return result;
 }

@@ -6,10 +6,12 @@
 #include <c10/core/Device.h>
 
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include "psa/data/frame.hpp"
 #include "psa/data/learning_map.hpp"
+#include "psa/trainer/collectives.hpp"
 #include "psa/trainer/seg/seg_data.hpp"
 #include "psa/trainer/seg/seg_loss.hpp"
 #include "psa/trainer/seg/seg_model.hpp"
@@ -50,14 +52,26 @@ struct FinetuneResult {
   double last_loss = 0;            // total loss of the last step run in this process (0 if none ran)
 };
 
-// Steps per epoch for `frames` labelled frames (the last batch may be smaller).
+// Steps per epoch for `frames` labelled frames (the last batch may be smaller). With data parallelism pass the
+// global batch (batch size x world size).
 std::int64_t steps_per_epoch(std::size_t frames, int batch_size);
+
+// Data-parallel call points, as psa-train's PretrainHooks (distributed/data_parallel.hpp maps onto them); empty
+// functions are skipped.
+struct FinetuneHooks {
+  std::function<void(SegModelImpl&)> model_ready;  // after building and restoring, before the first step
+  std::function<void()> before_backward;
+  std::function<void()> after_backward;            // gradients are reduced over ranks when it returns
+};
 
 // Trains `model` (already on `device`) in `run`: resumes from its newest readable checkpoint when `resume` is
 // set and one exists, logs to log.jsonl, checkpoints, and finally exports model.pt (save_seg_model). Throws
 // psa::Error for unreadable frames (file/frame context), a non-finite loss (naming the step), or a checkpoint
-// written under another configuration (psa::UsageError).
+// written under another configuration (psa::UsageError). With several ranks, a step's global batch is
+// world_size x batch_size frames of the epoch order and rank r trains on its r-th block (so the frames and their
+// augmentations equal those of one process with the global batch); only rank 0 logs, checkpoints and exports.
 FinetuneResult run_finetune(SegModelImpl& model, const train::RunDirectory& run, const FinetuneInputs& inputs,
-                            const c10::Device& device, bool resume);
+                            const c10::Device& device, bool resume, const Collectives& collectives = local_collectives(),
+                            const FinetuneHooks& hooks = {});
 
 }  // namespace psa::trainer::seg
