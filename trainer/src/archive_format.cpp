@@ -58,6 +58,20 @@ void write_header(torch::serialize::OutputArchive& archive, std::string_view for
   archive.write("version", c10::IValue(version));
 }
 
+void write_with_model(torch::serialize::OutputArchive& archive, const torch::nn::Module& model,
+                      const std::filesystem::path& file, std::string_view what) {
+  torch::serialize::OutputArchive weights;
+  model.save(weights);
+  archive.write("model", weights);
+  std::ostringstream out;
+  try {
+    archive.save_to(out);
+  } catch (const std::exception& e) {
+    throw Error("cannot serialise the " + std::string(what) + ": " + std::string(e.what()).substr(0, 200), in_file(file));
+  }
+  write_file_atomic(file, out.str());
+}
+
 void write_backbone_config(torch::serialize::OutputArchive& config, const MinkUNetConfig& c) {
   config.write("in_channels", c10::IValue(static_cast<std::int64_t>(c.in_channels)));
   config.write("widths", c10::IValue(std::vector<std::int64_t>(c.widths.begin(), c.widths.end())));

@@ -24,6 +24,11 @@ c10::IValue read_value(torch::serialize::InputArchive& archive, const std::strin
 
 void write_header(torch::serialize::OutputArchive& archive, std::string_view format, std::int64_t version);
 
+// Adds `model`'s parameters and buffers as the "model" section, serialises the archive and writes it to `file`
+// atomically. Throws psa::Error naming the file.
+void write_with_model(torch::serialize::OutputArchive& archive, const torch::nn::Module& model,
+                      const std::filesystem::path& file, std::string_view what);
+
 // The backbone fields of a "config" section (in_channels, widths, blocks, bn_momentum, bn_eps).
 void write_backbone_config(torch::serialize::OutputArchive& config, const MinkUNetConfig& backbone);
 MinkUNetConfig read_backbone_config(torch::serialize::InputArchive& config, const std::filesystem::path& file,

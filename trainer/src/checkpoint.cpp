@@ -2,7 +2,6 @@
 
 #include <torch/serialize/archive.h>
 
-#include <sstream>
 #include <string>
 
 #include "psa/common/atomic_file.hpp"
@@ -30,16 +29,7 @@ void save_checkpoint(const MinkUNetImpl& model, const std::filesystem::path& fil
   torch::serialize::OutputArchive config;
   archive::write_backbone_config(config, model.config());
   archive.write("config", config);
-  torch::serialize::OutputArchive weights;
-  model.save(weights);
-  archive.write("model", weights);
-  std::ostringstream out;
-  try {
-    archive.save_to(out);
-  } catch (const std::exception& e) {
-    throw Error("cannot serialise the model: " + std::string(e.what()).substr(0, 200), {file.string(), ""});
-  }
-  write_file_atomic(file, out.str());
+  archive::write_with_model(archive, model, file, kWhat);
 }
 
 MinkUNetConfig read_checkpoint_config(const std::filesystem::path& file) {

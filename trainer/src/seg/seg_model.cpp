@@ -4,7 +4,6 @@
 #include <torch/serialize/archive.h>
 
 #include <cmath>
-#include <sstream>
 
 #include "psa/common/atomic_file.hpp"
 #include "psa/common/error.hpp"
@@ -78,16 +77,7 @@ void save_seg_model(const SegModelImpl& model, const std::filesystem::path& file
   config.write("num_classes", c10::IValue(static_cast<std::int64_t>(c.num_classes)));
   config.write("dataset", c10::IValue(c.dataset));
   archive.write("config", config);
-  torch::serialize::OutputArchive weights;
-  model.save(weights);
-  archive.write("model", weights);
-  std::ostringstream out;
-  try {
-    archive.save_to(out);
-  } catch (const std::exception& e) {
-    throw Error("cannot serialise the segmentation model: " + std::string(e.what()).substr(0, 200), in_file(file));
-  }
-  write_file_atomic(file, out.str());
+  archive::write_with_model(archive, model, file, kWhat);
 }
 
 SegModelConfig read_seg_model_config(const std::filesystem::path& file) {
