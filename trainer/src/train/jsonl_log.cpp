@@ -6,32 +6,13 @@
 
 #include "psa/common/atomic_file.hpp"
 #include "psa/common/error.hpp"
+#include "psa/data/json_lines.hpp"
 
 namespace fs = std::filesystem;
 
 namespace psa::trainer::train {
 
-std::vector<nlohmann::json> JsonlLog::read(const fs::path& file) {
-  const std::string text = read_file(file);
-  std::vector<nlohmann::json> out;
-  std::size_t begin = 0, line_number = 0;
-  while (begin < text.size()) {
-    ++line_number;
-    const std::size_t end = text.find('\n', begin);
-    const bool terminated = end != std::string::npos;
-    const std::string line = text.substr(begin, terminated ? end - begin : std::string::npos);
-    begin = terminated ? end + 1 : text.size();
-    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
-    try {
-      out.push_back(nlohmann::json::parse(line));
-    } catch (const nlohmann::json::exception& e) {
-      if (!terminated) break;  // the line a killed writer was in the middle of
-      throw Error("log line " + std::to_string(line_number) + " is not JSON: " + std::string(e.what()).substr(0, 120),
-                  {file.string(), ""});
-    }
-  }
-  return out;
-}
+std::vector<nlohmann::json> JsonlLog::read(const fs::path& file) { return data::read_json_lines(file); }
 
 JsonlLog::JsonlLog(fs::path file, std::optional<std::int64_t> keep_through_step) : file_(std::move(file)) {
   std::error_code ec;
