@@ -10,6 +10,7 @@ add_library(psa_common STATIC
   src/log.cpp
   src/point_cloud.cpp
   src/progress.cpp
+  src/stale_temporaries.cpp
 )
 target_include_directories(psa_common PUBLIC include ${CMAKE_CURRENT_BINARY_DIR}/generated)
 target_link_libraries(psa_common

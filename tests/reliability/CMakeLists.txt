@@ -9,3 +9,9 @@ psa_add_test(test_determinism SOURCES test_determinism.cpp LIBS psa_reliability_
 foreach(t test_kill_resume test_output_faults test_determinism)
   add_dependencies(${t} psa-cluster psa-fitboxes)
 endforeach()
+
+# psa-train's share (kill and resume, run-to-run and worker-count determinism) needs the trainer.
+if(TARGET psa_trainer AND TARGET psa-train)
+  psa_add_torch_test(test_train_faults SOURCES test_train_faults.cpp LIBS psa_reliability_env psa_trainer)
+  add_dependencies(test_train_faults psa-train psa-synth psa-cluster psa-fitboxes)
+endif()

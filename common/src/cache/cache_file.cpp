@@ -1,10 +1,10 @@
 #include "psa/common/cache/cache_file.hpp"
 
 #include "header_codec.hpp"
-#include "stale_temporaries.hpp"
 #include "psa/common/atomic_file.hpp"
 #include "psa/common/error.hpp"
 #include "psa/common/hash.hpp"
+#include "psa/common/stale_temporaries.hpp"
 
 namespace psa::cache {
 
@@ -13,7 +13,7 @@ CacheHeader write_cache_file(const std::filesystem::path& path, CacheKind kind, 
   CacheHeader header;
   const std::string head = detail::encode_header(kind, point_count, record_count, provenance, payload.size(),
                                                  hash64(payload.data(), payload.size()), path, header);
-  detail::remove_stale_temporaries(path);
+  remove_stale_temporaries(path);
   AtomicFile out(path);
   out.write(head);
   out.write(payload);

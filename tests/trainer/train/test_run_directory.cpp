@@ -1,5 +1,6 @@
 // The run folder: creation, refusal to overwrite a run, resume, the lock, and checkpoint rotation.
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <filesystem>
 
@@ -53,6 +54,27 @@ TEST(RunDirectory, SecondWriterFailsOnTheLock) {
   RunDirectory reader(tmp / "run", {true, false});
   reader.write_config("x: 1\n");
   EXPECT_FALSE(fs::exists(reader.config_file()));
+}
+
+TEST(RunDirectory, WriterRemovesTemporariesOfKilledWriters) {
+  test::TempDir tmp;
+  const fs::path root = tmp / "run";
+  { RunDirectory first(root, {}); }
+  // pid 999999999 is above any pid_max, so its writer is certainly gone; our own pid is alive.
+  const fs::path dead_ckpt = root / "checkpoints" / "last.ckpt.psa-tmp.999999999.0";
+  const fs::path dead_log = root / "log.jsonl.psa-tmp.999999999.3";
+  const fs::path live = root / "checkpoints" / ("last.ckpt.psa-tmp." + std::to_string(::getpid()) + ".0");
+  const fs::path unrelated = root / "notes.txt";
+  for (const auto& p : {dead_ckpt, dead_log, live, unrelated}) test::write_bytes(p, "x");
+  {
+    RunDirectory reader(root, {true, false});  // a reader (another rank) leaves the folder alone
+    EXPECT_TRUE(fs::exists(dead_ckpt));
+  }
+  RunDirectory resumed(root, {true, true});
+  EXPECT_FALSE(fs::exists(dead_ckpt));
+  EXPECT_FALSE(fs::exists(dead_log));
+  EXPECT_TRUE(fs::exists(live));
+  EXPECT_TRUE(fs::exists(unrelated));
 }
 
 TEST(RunDirectory, KeepsTheNewestCheckpointsAndLast) {

@@ -6,7 +6,9 @@
 #include <torch/nn/modules/linear.h>
 #include <torch/optim/sgd.h>
 
+#include <memory>
 #include <string>
+#include <vector>
 
 #include "psa/common/atomic_file.hpp"
 #include "psa/common/error.hpp"
@@ -75,6 +77,43 @@ TEST(TrainingState, RestoredRunContinuesBitForBit) {
   EXPECT_TRUE(at::equal(second->linear->weight, reference->linear->weight));
   EXPECT_TRUE(at::equal(second->linear->bias, reference->linear->bias));
   EXPECT_EQ(second->seen.item<std::int64_t>(), 6);  // buffers come back too; the inputs came from the restored generator
+}
+
+TEST(TrainingState, IdenticalStatesGiveIdenticalBytes) {
+  // Two runs of the same training hold their tensors at other addresses; torch's optimiser layout keyed the momentum
+  // buffers by those addresses, so equal states serialised to different bytes.
+  std::vector<std::string> bytes;
+  std::vector<std::unique_ptr<Toy>> keep_alive;  // both alive at once: certainly at different addresses
+  for (int run = 0; run < 2; ++run) {
+    at::manual_seed(7);
+    auto toy = std::make_unique<Toy>();
+    auto sgd = make_sgd((*toy)->parameters(), {});
+    train(*toy, *sgd, 3);
+    TrainingStateInfo info;
+    info.step = 3;
+    at::manual_seed(1);  // the generator state is part of the file
+    bytes.push_back(serialize_training_state({{{"model", toy->get()}}, sgd.get()}, info));
+    keep_alive.push_back(std::move(toy));
+  }
+  EXPECT_TRUE(bytes[0] == bytes[1]) << "equal training states serialised to different bytes";
+}
+
+TEST(TrainingState, OptimiserOfAnotherShapeIsRefused) {
+  at::manual_seed(7);
+  Toy first;
+  auto sgd = make_sgd(first->parameters(), {});
+  train(first, *sgd, 1);
+  test::TempDir tmp;
+  write_file_atomic(tmp / "s.ckpt", serialize_training_state({{{"model", first.get()}}, sgd.get()}, {}));
+  Toy second;
+  auto fewer = make_sgd({second->linear->weight}, {});  // the bias left out of the optimiser
+  try {
+    restore_training_state(tmp / "s.ckpt", {{{"model", second.get()}}, fewer.get()});
+    FAIL() << "an optimiser over other parameters was restored";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("2 parameters, the model 1"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("s.ckpt"), std::string::npos) << e.what();
+  }
 }
 
 TEST(TrainingState, WithoutMomentumRestoreTheRunDiverges) {

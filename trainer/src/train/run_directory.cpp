@@ -12,6 +12,7 @@
 
 #include "psa/common/atomic_file.hpp"
 #include "psa/common/error.hpp"
+#include "psa/common/stale_temporaries.hpp"
 
 namespace fs = std::filesystem;
 
@@ -55,6 +56,10 @@ RunDirectory::RunDirectory(fs::path root, RunDirectoryOptions options) : root_(s
     lock_fd_ = -1;
     throw UsageError("another process is training into this run folder (its lock is held)", {lock.string(), ""});
   }
+  // Holding the lock, we are this folder's only writer: temporaries of a killed predecessor (a checkpoint, the log
+  // truncation, the exported backbone) would otherwise pile up, at a checkpoint's size each.
+  remove_stale_temporaries_in(root_);
+  remove_stale_temporaries_in(checkpoint_dir());
   // The holder's pid helps whoever finds a stuck run; the lock itself is the flock, released on exit or crash.
   const std::string pid = std::to_string(::getpid()) + "\n";
   if (::ftruncate(lock_fd_, 0) == 0 && ::write(lock_fd_, pid.data(), pid.size()) < 0) {

@@ -5,9 +5,11 @@
 #include <ATen/detail/CUDAHooksInterface.h>
 #include <torch/nn/module.h>
 #include <torch/optim/optimizer.h>
+#include <torch/optim/sgd.h>
 #include <torch/serialize/archive.h>
 
 #include <bit>
+#include <memory>
 #include <mutex>
 #include <optional>
 #include <set>
@@ -95,6 +97,75 @@ TrainingStateInfo read_info(torch::serialize::InputArchive& archive, const fs::p
   return info;
 }
 
+// torch's Optimizer::save keys each parameter's state by its TensorImpl address, which changes from run to run, so
+// two identical trainings wrote checkpoints differing in bytes. SGD's state (a momentum buffer per parameter) is
+// written by position instead; other optimisers keep torch's own layout.
+constexpr const char* kSgdByPosition = "sgd-by-position";
+
+std::string state_key(const at::Tensor& parameter) { return c10::guts::to_string(parameter.unsafeGetTensorImpl()); }
+
+void save_optimizer(const torch::optim::Optimizer& optimizer, torch::serialize::OutputArchive& o) {
+  if (!dynamic_cast<const torch::optim::SGD*>(&optimizer)) {
+    optimizer.save(o);
+    return;
+  }
+  o.write("layout", c10::IValue(std::string(kSgdByPosition)));
+  const auto& groups = optimizer.param_groups();
+  o.write("groups", c10::IValue(static_cast<std::int64_t>(groups.size())));
+  for (std::size_t g = 0; g < groups.size(); ++g) {
+    const std::string prefix = "group" + std::to_string(g) + "/";
+    const auto& params = groups[g].params();
+    o.write(prefix + "lr", c10::IValue(groups[g].options().get_lr()));
+    o.write(prefix + "parameters", c10::IValue(static_cast<std::int64_t>(params.size())));
+    for (std::size_t i = 0; i < params.size(); ++i) {
+      const auto it = optimizer.state().find(state_key(params[i]));
+      if (it == optimizer.state().end()) continue;  // no step taken yet
+      const auto& state = static_cast<const torch::optim::SGDParamState&>(*it->second);
+      if (state.momentum_buffer().defined()) o.write(prefix + "momentum" + std::to_string(i), state.momentum_buffer());
+    }
+  }
+}
+
+void load_optimizer(torch::optim::Optimizer& optimizer, torch::serialize::InputArchive& o, const fs::path& file) {
+  c10::IValue layout;
+  if (!o.try_read("layout", layout)) {
+    optimizer.load(o);  // layout version 1, or an optimiser other than SGD
+    return;
+  }
+  if (!layout.isString() || layout.toStringRef() != kSgdByPosition || !dynamic_cast<torch::optim::SGD*>(&optimizer))
+    throw Error("training state optimiser layout is not '" + std::string(kSgdByPosition) + "' for an SGD optimiser",
+                {file.string(), ""});
+  auto& groups = optimizer.param_groups();
+  const std::int64_t stored_groups = read_value(o, "groups", file).toInt();
+  if (stored_groups != static_cast<std::int64_t>(groups.size()))
+    throw Error("training state optimiser has " + std::to_string(stored_groups) + " parameter groups, the model " +
+                    std::to_string(groups.size()),
+                {file.string(), ""});
+  auto& states = optimizer.state();
+  states.clear();
+  for (std::size_t g = 0; g < groups.size(); ++g) {
+    const std::string prefix = "group" + std::to_string(g) + "/";
+    const auto& params = groups[g].params();
+    const std::int64_t stored = read_value(o, prefix + "parameters", file).toInt();
+    if (stored != static_cast<std::int64_t>(params.size()))
+      throw Error("training state optimiser group " + std::to_string(g) + " has " + std::to_string(stored) +
+                      " parameters, the model " + std::to_string(params.size()),
+                  {file.string(), ""});
+    groups[g].options().set_lr(read_value(o, prefix + "lr", file).toDouble());
+    for (std::size_t i = 0; i < params.size(); ++i) {
+      at::Tensor buffer;
+      if (!o.try_read(prefix + "momentum" + std::to_string(i), buffer)) continue;
+      if (!buffer.sizes().equals(params[i].sizes()))
+        throw Error("training state momentum " + std::to_string(i) + " of group " + std::to_string(g) + " has shape " +
+                        c10::str(buffer.sizes()) + ", its parameter " + c10::str(params[i].sizes()),
+                    {file.string(), ""});
+      auto state = std::make_unique<torch::optim::SGDParamState>();
+      state->momentum_buffer(buffer.to(params[i].device(), params[i].scalar_type()).contiguous());
+      states[state_key(params[i])] = std::move(state);
+    }
+  }
+}
+
 }  // namespace
 
 std::string serialize_training_state(const TrainingStateRefs& refs, const TrainingStateInfo& info) {
@@ -126,7 +197,7 @@ std::string serialize_training_state(const TrainingStateRefs& refs, const Traini
   }
   if (refs.optimizer) {
     torch::serialize::OutputArchive o;
-    refs.optimizer->save(o);
+    save_optimizer(*refs.optimizer, o);
     archive.write("optimizer", o);
   }
   auto gens = generators();
@@ -182,7 +253,9 @@ TrainingStateInfo restore_training_state(const fs::path& file, const TrainingSta
     torch::serialize::InputArchive o;
     if (!archive.try_read("optimizer", o)) throw Error("training state has no optimiser section", {file.string(), ""});
     try {
-      refs.optimizer->load(o);
+      load_optimizer(*refs.optimizer, o, file);
+    } catch (const Error&) {
+      throw;
     } catch (const std::exception& e) {
       throw Error("training state optimiser does not fit (other parameters?): " + excerpt(e), {file.string(), ""});
     }

@@ -5,7 +5,9 @@
 //   info/...        step, data position (epoch, batch_in_epoch of the next batch), seed, config hash, extra text
 //   module/<name>   each registered module's parameters and buffers (a MoCo model's key encoder and queue are
 //                   buffers or submodules of it, so they come along)
-//   optimizer       the optimiser's state (momentum buffers)
+//   optimizer       the optimiser's state: for SGD (version 2) layout "sgd-by-position", groups, and per group
+//                   lr, parameters and momentum<i> by parameter position, so identical runs write identical bytes;
+//                   version 1 (and any other optimiser) used torch's own layout, keyed by tensor addresses
 //   rng/cpu, rng/cuda<i>  the torch generators' states (dropout, random init of later modules)
 // The learning-rate schedule is a function of the step (lr_schedule.hpp), so the step restores it too.
 #include <cstdint>
@@ -25,7 +27,7 @@ class Optimizer;
 
 namespace psa::trainer::train {
 
-inline constexpr std::int64_t kTrainingStateVersion = 1;
+inline constexpr std::int64_t kTrainingStateVersion = 2;
 
 struct TrainingStateInfo {
   std::int64_t step = 0;                     // optimiser steps completed

@@ -1,4 +1,4 @@
-#include "stale_temporaries.hpp"
+#include "psa/common/stale_temporaries.hpp"
 
 #include <signal.h>
 #include <sys/types.h>
@@ -10,7 +10,7 @@
 
 #include "psa/common/atomic_file.hpp"
 
-namespace psa::cache::detail {
+namespace psa {
 
 namespace {
 
@@ -56,4 +56,20 @@ void remove_stale_temporaries(const std::filesystem::path& target) noexcept {
   }
 }
 
-}  // namespace psa::cache::detail
+std::size_t remove_stale_temporaries_in(const std::filesystem::path& dir) noexcept {
+  std::size_t removed = 0;
+  try {
+    std::error_code ec;
+    std::filesystem::directory_iterator it(dir, ec), end;
+    for (; !ec && it != end; it.increment(ec)) {
+      if (!is_atomic_temp_name(it->path()) || !process_gone(writer_pid(it->path().filename().string()))) continue;
+      std::error_code remove_ec;
+      removed += std::filesystem::remove(it->path(), remove_ec);
+    }
+  } catch (...) {
+    // Best effort, as above.
+  }
+  return removed;
+}
+
+}  // namespace psa
