@@ -205,6 +205,8 @@ NpyDtype parse_descr(const std::string& descr, const std::string& file) {
       break;
   }
   if (!ok) fail(file, "unsupported dtype '" + descr + "' (" + supported + ")");
+  // One-byte items have no byte order ('>i1' and '|i1' are the same type); one spelling keeps dtypes comparable.
+  if (t.item_size == 1) t.big_endian = false;
   return t;
 }
 

@@ -119,6 +119,19 @@ TEST(Npy, WriterRoundTripAndAlignment) {
   EXPECT_EQ(psa::data::npy_to_int64(ri), (std::vector<std::int64_t>{-1, 7}));
 }
 
+TEST(Npy, OneByteTypesHaveNoByteOrder) {
+  // Found by fuzzing: '>i1' parsed as big-endian, was written back as '|i1', and the round trip changed the dtype.
+  for (const char* order : {"<", ">", "|", "="}) {
+    const std::string dict = std::string("{'descr': '") + order + "i1', 'fortran_order': False, 'shape': (3,), }";
+    const NpyArray a = psa::data::parse_npy(npy_bytes(1, 0, dict, std::string("\x01\xff\x03", 3)), "a.npy");
+    EXPECT_FALSE(a.dtype.big_endian) << order;
+    EXPECT_EQ(a.dtype.descr(), "|i1") << order;
+    EXPECT_EQ(psa::data::npy_to_int64(a, "a.npy"), (std::vector<std::int64_t>{1, -1, 3})) << order;
+    const NpyArray again = psa::data::parse_npy(psa::data::encode_npy(a), "again.npy");
+    EXPECT_TRUE(again.dtype == a.dtype) << order;
+  }
+}
+
 TEST(Npy, ZeroRowsAndScalar) {
   const auto e = psa::data::parse_npy(npy_bytes(1, 0, f4_dict("(0, 6)"), ""));
   EXPECT_EQ(e.element_count(), 0u);

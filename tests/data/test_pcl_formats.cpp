@@ -132,6 +132,9 @@ TEST(PclFormats, MalformedHeadersNeverReachPcl) {
                              11),
              "unpacks to 16 bytes");
   expect_bad("data.pcd", head + "POINTS 2\nDATA zip\n", "unsupported PCD DATA 'zip'");
+  // PCL reads on after DATA and takes a data line starting with a keyword as header (found by fuzzing: garbage sizes).
+  expect_bad("after.pcd", head + "POINTS 2\nDATA binary\nCOLUMNS" + std::string(17, '\x01'), "starts with 'COLUMNS'");
+  expect_bad("after2.pcd", head + "POINTS 2\nDATA ascii\n\n# note\nVERSION 1\n  WIDTHS 3\n1 2 3\n4 5 6\n", "'WIDTH'");
   const std::string ply = "ply\nformat binary_little_endian 1.0\n";
   expect_bad(
       "huge.ply",
@@ -146,6 +149,28 @@ TEST(PclFormats, MalformedHeadersNeverReachPcl) {
              "ply\nformat ascii 1.0\nelement vertex 1000\nproperty float x\nproperty float y\n"
              "property float z\nend_header\n1 2 3\n",
              "cannot hold");
+  // PCL sizes its buffer by obj_info num_cols x num_rows (found by fuzzing): both before the vertex element, or a
+  // single one after it (the vertex element set N x 1 first) are overruns.
+  const std::string xyz = "property float x\nproperty float y\nproperty float z\nend_header\n" + std::string(36, '\0');
+  expect_bad("cols.ply", ply + "obj_info num_cols 2\nobj_info num_rows 2\nelement vertex 3\n" + xyz, "2 x 2 points");
+  expect_bad("late.ply", ply + "element vertex 3\nobj_info num_cols 2\n" + xyz, "2 x 1 points");
+  expect_bad("late2.ply", ply + "element vertex 3\nobj_info num_rows\t3\n" + xyz, "3 x 3 points");
+}
+
+TEST(PclFormats, ObjInfoAsPclReadsItIsAccepted) {
+  TempDir tmp;
+  const std::string ply = "ply\nformat binary_little_endian 1.0\n";
+  const std::string xyz = "property float x\nproperty float y\nproperty float z\nend_header\n" +
+                          psa::test::float_bytes({1, 2, 3, 4, 5, 6, 7, 8, 9});
+  // One value before the vertex element is replaced by N x 1; PCL splits at spaces and tabs only, so
+  // "num_rows\v2" is not a num_rows line for it.
+  for (const std::string& info : {std::string("obj_info num_cols 3\nobj_info num_rows 1\n"), std::string("obj_info num_cols 7\n"),
+                                  std::string("obj_info num_rows\v2\n")}) {
+    psa::test::write_bytes(tmp / "ok.ply", ply + info + "element vertex 3\n" + xyz);
+    EXPECT_EQ(psa::data::read_ply(tmp / "ok.ply").cloud.size(), 3u) << info;
+  }
+  psa::test::write_bytes(tmp / "after.ply", ply + "element vertex 3\nobj_info num_cols 3\nobj_info num_rows 1\n" + xyz);
+  EXPECT_EQ(psa::data::read_ply(tmp / "after.ply").cloud.size(), 3u);
 }
 
 TEST(PclFormats, ValidBinaryCompressedPcdPassesTheChecks) {

@@ -28,6 +28,19 @@ std::vector<std::string> split(const std::string& line) {
   return out;
 }
 
+// Words separated by runs of spaces and tabs only (how PCL's PLY reader splits obj_info lines).
+std::vector<std::string> split_at_spaces_and_tabs(const std::string& line) {
+  std::vector<std::string> out;
+  std::size_t i = 0;
+  while (i < line.size()) {
+    while (i < line.size() && (line[i] == ' ' || line[i] == '\t')) ++i;
+    const std::size_t start = i;
+    while (i < line.size() && line[i] != ' ' && line[i] != '\t') ++i;
+    if (i > start) out.push_back(line.substr(start, i - start));
+  }
+  return out;
+}
+
 std::optional<std::uint64_t> parse_count(const std::string& s) {
   if (s.empty() || s.size() > 19) return std::nullopt;
   std::uint64_t v = 0;
@@ -82,6 +95,32 @@ HeaderLines read_header(const std::filesystem::path& path, const std::string& la
   fail(path, std::string("not a ") + format + " file: no '" + last_keyword + "' line ends the header");
 }
 
+// PCL's PCD header loop does not stop at DATA: it goes on reading lines, skipping empty and '#' lines and taking
+// any line whose first word *starts with* a keyword as more header. Binary data that begins like "COLUMNS..."
+// thus redefines the fields after the sizes were read, and PCL then reads with garbage sizes (found by fuzzing:
+// a 0x2020202020202020-byte allocation). Such a file is refused here, since no PCD writer produces it.
+void check_nothing_after_data_reads_as_header(const std::filesystem::path& path, std::uint64_t body_offset) {
+  static const char* const kRedefining[] = {"FIELDS", "COLUMNS", "SIZE",   "TYPE", "COUNT",
+                                            "WIDTH",  "HEIGHT",  "VIEWPOINT", "POINTS", "DATA"};
+  std::ifstream in(path, std::ios::binary);
+  in.seekg(static_cast<std::streamoff>(body_offset));
+  std::string line;
+  std::uint64_t scanned = 0;
+  while (scanned < kMaxHeaderBytes && std::getline(in, line)) {
+    scanned += line.size() + 1;
+    if (line.empty()) continue;
+    const auto words = split(line);
+    if (words.empty()) return;  // PCL stops at a line of blanks
+    const std::string& first = words[0];
+    if (first[0] == '#' || first.rfind("VERSION", 0) == 0) continue;  // skipped by PCL, which reads on
+    for (const char* keyword : kRedefining)
+      if (first.rfind(keyword, 0) == 0)
+        fail(path, "corrupt PCD: the data after the DATA line starts with '" + std::string(keyword) +
+                       "', which PCL would read as another header line");
+    return;
+  }
+}
+
 }  // namespace
 
 void check_pcd_header(const std::filesystem::path& path) {
@@ -133,6 +172,7 @@ void check_pcd_header(const std::filesystem::path& path) {
   const std::uint64_t points = entries.count("POINTS") ? count_or_fail(path, need("POINTS")[0], "POINTS") : *area;
   if (points != *area)
     fail(path, "PCD header says POINTS " + std::to_string(points) + " but WIDTH x HEIGHT = " + std::to_string(*area));
+  check_nothing_after_data_reads_as_header(path, h.body_offset);
   const std::string& data = need("DATA")[0];
   const std::uint64_t body = h.file_size - h.body_offset;
   const auto bytes = times(points, point_step);
@@ -181,10 +221,12 @@ void check_ply_header(const std::filesystem::path& path) {
   std::uint64_t min_binary = 0, min_values = 0;
   std::uint64_t element_count = 0, element_min_size = 0, element_values = 0;
   bool in_element = false;
-  // PCL's PLYReader takes the cloud's width and height from "obj_info num_cols/num_rows" when both are set and
-  // sizes its buffer by them, not by the vertex count: a mismatch makes it write past the buffer (an assert
-  // abort in Debian's build). Found by fuzzing (tests/fuzz/regressions/ply/).
-  std::uint64_t num_cols = 0, num_rows = 0, vertex_count = 0;
+  // PCL's PLYReader sizes its buffer by the cloud's width x height, not by the vertex count, and a mismatch makes
+  // it write past the buffer (an assert abort in Debian's build). "obj_info num_cols/num_rows" set width/height
+  // whenever they come; "element vertex N" sets N x 1 only if one of them is still 0. Both found by fuzzing
+  // (tests/fuzz/regressions/ply/): both obj_info values before the vertex element, and a single num_cols after it.
+  // PCL splits obj_info lines at spaces and tabs only, so the same split decides what it sees.
+  std::uint64_t pcl_width = 0, pcl_height = 0, vertex_count = 0;
   int vertex_elements = 0;
   const auto close_element = [&] {
     if (!in_element) return;
@@ -199,11 +241,14 @@ void check_ply_header(const std::filesystem::path& path) {
     if (!h.lines[i].empty() && std::isspace(static_cast<unsigned char>(h.lines[i][0])))
       fail(path, "PLY header line " + std::to_string(i + 1) + " starts with a blank");
     const auto w = split(h.lines[i]);
-    if (w.size() >= 2 && w[0] == "obj_info" && (w[1] == "num_cols" || w[1] == "num_rows")) {
-      if (w.size() != 3) fail(path, "bad PLY obj_info line '" + h.lines[i] + "'");
-      const std::uint64_t v = count_or_fail(path, w[2], "PLY obj_info " + w[1]);
-      if (v > 0xFFFFFFFFu) fail(path, "PLY obj_info " + w[1] + " " + w[2] + " is too large");
-      (w[1] == "num_cols" ? num_cols : num_rows) = v;
+    if (!w.empty() && w[0] == "obj_info") {
+      const auto pcl_words = split_at_spaces_and_tabs(h.lines[i]);
+      if (pcl_words.size() >= 3 && (pcl_words[1] == "num_cols" || pcl_words[1] == "num_rows")) {
+        if (pcl_words.size() != 3) fail(path, "bad PLY obj_info line '" + h.lines[i] + "'");
+        const std::uint64_t v = count_or_fail(path, pcl_words[2], "PLY obj_info " + pcl_words[1]);
+        if (v > 0xFFFFFFFFu) fail(path, "PLY obj_info " + pcl_words[1] + " " + pcl_words[2] + " is too large");
+        (pcl_words[1] == "num_cols" ? pcl_width : pcl_height) = v;
+      }
       continue;
     }
     if (w.empty() || w[0] == "comment" || w[0] == "obj_info" || w[0] == "end_header") continue;
@@ -220,6 +265,10 @@ void check_ply_header(const std::filesystem::path& path) {
       if (w[1] == "vertex") {
         if (++vertex_elements > 1) fail(path, "PLY header declares more than one vertex element");
         vertex_count = element_count;
+        if (pcl_width == 0 || pcl_height == 0) {
+          pcl_width = element_count;
+          pcl_height = 1;
+        }
       }
     } else if (w[0] == "property") {
       if (!in_element) fail(path, "PLY property before any element: '" + h.lines[i] + "'");
@@ -236,9 +285,9 @@ void check_ply_header(const std::filesystem::path& path) {
   }
   close_element();
   if (format.empty()) fail(path, "PLY header lacks a format line");
-  if (num_cols > 0 && num_rows > 0 && num_cols * num_rows != vertex_count)
-    fail(path, "PLY obj_info num_cols " + std::to_string(num_cols) + " x num_rows " + std::to_string(num_rows) +
-                   " does not match the vertex count " + std::to_string(vertex_count));
+  if (vertex_elements > 0 && pcl_width * pcl_height != vertex_count)
+    fail(path, "PLY obj_info gives " + std::to_string(pcl_width) + " x " + std::to_string(pcl_height) +
+                   " points (num_cols x num_rows), the vertex element has " + std::to_string(vertex_count));
   const std::uint64_t body = h.file_size - h.body_offset;
   if (format == "ascii") {
     const auto min_text = times(min_values, 2);
