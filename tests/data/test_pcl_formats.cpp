@@ -134,6 +134,8 @@ TEST(PclFormats, MalformedHeadersNeverReachPcl) {
   expect_bad("data.pcd", head + "POINTS 2\nDATA zip\n", "unsupported PCD DATA 'zip'");
   // PCL reads on after DATA and takes a data line starting with a keyword as header (found by fuzzing: garbage sizes).
   expect_bad("after.pcd", head + "POINTS 2\nDATA binary\nCOLUMNS" + std::string(17, '\x01'), "starts with 'COLUMNS'");
+  expect_bad("blank.pcd", "VERSION 0.7\n \x0b\n" + head.substr(12) + "POINTS 2\nDATA ascii\n1 2 3\n4 5 6\n", "line 2 holds only blanks");
+  expect_bad("cr.pcd", "VERSION 0.7\r\n\r\n" + head.substr(12) + "POINTS 2\nDATA ascii\n1 2 3\n4 5 6\n", "line 2 holds only blanks");
   expect_bad("after2.pcd", head + "POINTS 2\nDATA ascii\n\n# note\nVERSION 1\n  WIDTHS 3\n1 2 3\n4 5 6\n", "'WIDTH'");
   const std::string ply = "ply\nformat binary_little_endian 1.0\n";
   expect_bad(
@@ -155,6 +157,13 @@ TEST(PclFormats, MalformedHeadersNeverReachPcl) {
   expect_bad("cols.ply", ply + "obj_info num_cols 2\nobj_info num_rows 2\nelement vertex 3\n" + xyz, "2 x 2 points");
   expect_bad("late.ply", ply + "element vertex 3\nobj_info num_cols 2\n" + xyz, "2 x 1 points");
   expect_bad("late2.ply", ply + "element vertex 3\nobj_info num_rows\t3\n" + xyz, "3 x 3 points");
+}
+
+TEST(PclFormats, EmptyPcdHeaderLinesAreSkippedAsPclDoes) {
+  TempDir tmp;
+  psa::test::write_bytes(tmp / "e.pcd", "VERSION 0.7\n\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 2\n\nHEIGHT 1\n"
+                                        "POINTS 2\nDATA ascii\n1 2 3\n4 5 6\n");
+  EXPECT_EQ(psa::data::read_pcd(tmp / "e.pcd").cloud.size(), 2u);
 }
 
 TEST(PclFormats, ObjInfoAsPclReadsItIsAccepted) {

@@ -66,7 +66,8 @@ std::optional<std::uint64_t> times(std::uint64_t a, std::uint64_t b) {
 // Reads header lines up to and including the one starting with `last_keyword`; returns them and the byte
 // offset just after that line.
 struct HeaderLines {
-  std::vector<std::string> lines;
+  std::vector<std::string> lines;         // without a trailing '\r'
+  std::vector<bool> raw_empty;            // the line had no byte at all before the '\r' was taken off
   std::uint64_t body_offset = 0;
   std::uint64_t file_size = 0;
 };
@@ -84,6 +85,7 @@ HeaderLines read_header(const std::filesystem::path& path, const std::string& la
   while (std::getline(in, line)) {
     h.body_offset += line.size() + 1;
     if (h.body_offset > kMaxHeaderBytes) break;
+    h.raw_empty.push_back(line.empty());
     if (!line.empty() && line.back() == '\r') line.pop_back();
     h.lines.push_back(line);
     const auto words = split(line);
@@ -126,8 +128,13 @@ void check_nothing_after_data_reads_as_header(const std::filesystem::path& path,
 void check_pcd_header(const std::filesystem::path& path) {
   const HeaderLines h = read_header(path, "DATA", "PCD");
   std::map<std::string, std::vector<std::string>> entries;
-  for (const std::string& line : h.lines) {
+  for (std::size_t i = 0; i < h.lines.size(); ++i) {
+    const std::string& line = h.lines[i];
     auto words = split(line);
+    // PCL skips empty lines but ends its header at a line of blanks (a lone '\r' or '\v' included) and then reads
+    // fields it never got (a null dereference; found by fuzzing).
+    if (words.empty() && !h.raw_empty[i])
+      fail(path, "PCD header line " + std::to_string(i + 1) + " holds only blanks (PCL would end the header there)");
     if (words.empty() || words[0][0] == '#') continue;
     static const char* const kKeywords[] = {"VERSION", "FIELDS", "COLUMNS",   "SIZE",   "TYPE", "COUNT",
                                             "WIDTH",   "HEIGHT", "VIEWPOINT", "POINTS", "DATA"};
