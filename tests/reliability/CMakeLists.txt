@@ -14,4 +14,6 @@ endforeach()
 if(TARGET psa_trainer AND TARGET psa-train)
   psa_add_torch_test(test_train_faults SOURCES test_train_faults.cpp LIBS psa_reliability_env psa_trainer)
   add_dependencies(test_train_faults psa-train psa-synth psa-cluster psa-fitboxes)
+  # About 80-120 s, the longest test: a high cost makes ctest -j start it first instead of last.
+  set_tests_properties(test_train_faults PROPERTIES COST 1000)
 endif()
