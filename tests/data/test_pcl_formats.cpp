@@ -136,6 +136,7 @@ TEST(PclFormats, MalformedHeadersNeverReachPcl) {
   expect_bad("after.pcd", head + "POINTS 2\nDATA binary\nCOLUMNS" + std::string(17, '\x01'), "starts with 'COLUMNS'");
   expect_bad("blank.pcd", "VERSION 0.7\n \x0b\n" + head.substr(12) + "POINTS 2\nDATA ascii\n1 2 3\n4 5 6\n", "line 2 holds only blanks");
   expect_bad("cr.pcd", "VERSION 0.7\r\n\r\n" + head.substr(12) + "POINTS 2\nDATA ascii\n1 2 3\n4 5 6\n", "line 2 holds only blanks");
+  expect_bad("twice.pcd", head + "POINTS 9999999999999\nPOINTS 2\nDATA ascii\n1 2 3\n4 5 6\n", "repeats POINTS (line 9)");
   expect_bad("after2.pcd", head + "POINTS 2\nDATA ascii\n\n# note\nVERSION 1\n  WIDTHS 3\n1 2 3\n4 5 6\n", "'WIDTH'");
   const std::string ply = "ply\nformat binary_little_endian 1.0\n";
   expect_bad(

@@ -142,6 +142,10 @@ void check_pcd_header(const std::filesystem::path& path) {
     for (const char* k : kKeywords) known = known || words[0] == k;
     if (!known) fail(path, "not a PCD file: unexpected header line '" + line + "'");
     const std::string key = words[0] == "COLUMNS" ? "FIELDS" : words[0];
+    // PCL acts on each line as it comes (POINTS sizes its buffer by the SIZE/COUNT seen so far), so a repeated
+    // keyword makes it use values this check never compared (found by fuzzing: a 46-petabyte allocation).
+    if (entries.count(key))
+      fail(path, "PCD header repeats " + key + " (line " + std::to_string(i + 1) + ")");
     words.erase(words.begin());
     entries[key] = std::move(words);
   }
