@@ -132,6 +132,10 @@ TEST(PclFormats, MalformedHeadersNeverReachPcl) {
                              11),
              "unpacks to 16 bytes");
   expect_bad("data.pcd", head + "POINTS 2\nDATA zip\n", "unsupported PCD DATA 'zip'");
+  expect_bad("comp0.pcd",
+             "FIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 0\nHEIGHT 1\nPOINTS 0\nDATA binary_compressed\n" +
+                 std::string("\x00\x00\x00\x00\x00\xff\xff\xff", 8),
+             "unpacks to 4294967040 bytes");  // PCL would allocate 4 GB for a cloud of no points
   // PCL reads on after DATA and takes a data line starting with a keyword as header (found by fuzzing: garbage sizes).
   expect_bad("after.pcd", head + "POINTS 2\nDATA binary\nCOLUMNS" + std::string(17, '\x01'), "starts with 'COLUMNS'");
   expect_bad("blank.pcd", "VERSION 0.7\n \x0b\n" + head.substr(12) + "POINTS 2\nDATA ascii\n1 2 3\n4 5 6\n", "line 2 holds only blanks");

@@ -193,7 +193,7 @@ void check_pcd_header(const std::filesystem::path& path) {
       fail(path, "truncated PCD: " + std::to_string(body) + " data bytes, " + std::to_string(points) + " points of " +
                      std::to_string(point_step) + " bytes need " + std::to_string(*bytes));
   } else if (data == "binary_compressed") {
-    if (points == 0) return;
+    // Zero points too: PCL still reads the block header and allocates the size it claims (found by fuzzing).
     if (body < 8) fail(path, "truncated PCD: the compressed block header is missing");
     std::ifstream in(path, std::ios::binary);
     in.seekg(static_cast<std::streamoff>(h.body_offset));
