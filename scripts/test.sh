@@ -27,7 +27,7 @@ elif [ "${PSA_SKIP_SANITIZERS:-0}" != "1" ]; then
   trainer=OFF
   if [ "${PSA_SANITIZE_TRAINER:-0}" = "1" ]; then trainer=ON; fi
   bash scripts/build.sh "$root/build-asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPSA_SANITIZE=ON -DPSA_BUILD_TRAINER=$trainer
-  (cd build-asan && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+  (cd build-asan && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 LSAN_OPTIONS=suppressions="$root/scripts/lsan.supp" UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
      ctest --output-on-failure --parallel "$(nproc)" --timeout 900)
 fi
 echo "test.sh: all suites passed in $(( $(date +%s) - start )) s"

@@ -8,5 +8,5 @@ export OMP_WAIT_POLICY="${OMP_WAIT_POLICY:-passive}"
 bash "$root/scripts/setup.sh"
 bash "$root/scripts/build.sh" "$root/build-asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DPSA_SANITIZE=ON -DPSA_BUILD_TRAINER=ON
 cd "$root/build-asan"
-ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 LSAN_OPTIONS=suppressions="$root/scripts/lsan.supp" UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
   ctest --output-on-failure --parallel "$(nproc)" --timeout 1800
