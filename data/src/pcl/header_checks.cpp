@@ -97,13 +97,15 @@ HeaderLines read_header(const std::filesystem::path& path, const std::string& la
   fail(path, std::string("not a ") + format + " file: no '" + last_keyword + "' line ends the header");
 }
 
+// The PCD header keywords besides VERSION (which PCL reads and ignores).
+constexpr const char* kPcdKeywords[] = {"FIELDS", "COLUMNS", "SIZE",      "TYPE",   "COUNT",
+                                        "WIDTH",  "HEIGHT",  "VIEWPOINT", "POINTS", "DATA"};
+
 // PCL's PCD header loop does not stop at DATA: it goes on reading lines, skipping empty and '#' lines and taking
 // any line whose first word *starts with* a keyword as more header. Binary data that begins like "COLUMNS..."
 // thus redefines the fields after the sizes were read, and PCL then reads with garbage sizes (found by fuzzing:
 // a 0x2020202020202020-byte allocation). Such a file is refused here, since no PCD writer produces it.
 void check_nothing_after_data_reads_as_header(const std::filesystem::path& path, std::uint64_t body_offset) {
-  static const char* const kRedefining[] = {"FIELDS", "COLUMNS", "SIZE",   "TYPE", "COUNT",
-                                            "WIDTH",  "HEIGHT",  "VIEWPOINT", "POINTS", "DATA"};
   std::ifstream in(path, std::ios::binary);
   in.seekg(static_cast<std::streamoff>(body_offset));
   std::string line;
@@ -115,7 +117,7 @@ void check_nothing_after_data_reads_as_header(const std::filesystem::path& path,
     if (words.empty()) return;  // PCL stops at a line of blanks
     const std::string& first = words[0];
     if (first[0] == '#' || first.rfind("VERSION", 0) == 0) continue;  // skipped by PCL, which reads on
-    for (const char* keyword : kRedefining)
+    for (const char* keyword : kPcdKeywords)
       if (first.rfind(keyword, 0) == 0)
         fail(path, "corrupt PCD: the data after the DATA line starts with '" + std::string(keyword) +
                        "', which PCL would read as another header line");
@@ -136,10 +138,8 @@ void check_pcd_header(const std::filesystem::path& path) {
     if (words.empty() && !h.raw_empty[i])
       fail(path, "PCD header line " + std::to_string(i + 1) + " holds only blanks (PCL would end the header there)");
     if (words.empty() || words[0][0] == '#') continue;
-    static const char* const kKeywords[] = {"VERSION", "FIELDS", "COLUMNS",   "SIZE",   "TYPE", "COUNT",
-                                            "WIDTH",   "HEIGHT", "VIEWPOINT", "POINTS", "DATA"};
-    bool known = false;
-    for (const char* k : kKeywords) known = known || words[0] == k;
+    bool known = words[0] == "VERSION";
+    for (const char* k : kPcdKeywords) known = known || words[0] == k;
     if (!known) fail(path, "not a PCD file: unexpected header line '" + line + "'");
     const std::string key = words[0] == "COLUMNS" ? "FIELDS" : words[0];
     // PCL acts on each line as it comes (POINTS sizes its buffer by the SIZE/COUNT seen so far), so a repeated
