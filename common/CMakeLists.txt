@@ -8,6 +8,7 @@ add_library(psa_common STATIC
   src/error.cpp
   src/hash.cpp
   src/log.cpp
+  src/memory.cpp
   src/point_cloud.cpp
   src/progress.cpp
   src/stale_temporaries.cpp

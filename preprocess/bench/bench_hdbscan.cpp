@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "psa/common/atomic_file.hpp"
+#include "psa/common/memory.hpp"
 #include "psa/data/frame.hpp"
 #include "psa/preprocess/cluster/hdbscan.hpp"
 #include "psa/preprocess/cluster/rand_index.hpp"
@@ -36,6 +37,8 @@ std::vector<std::int32_t> read_i32(const fs::path& p) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Per-frame working arrays (kNN lists, trees) are reused instead of faulted in again for every frame.
+  psa::keep_freed_memory_for_reuse();
   fs::path shared = "../shared";
   int runs = 5;
   std::string only;

@@ -18,6 +18,7 @@
 #include "psa/common/error.hpp"
 #include "psa/common/hash.hpp"
 #include "psa/common/log.hpp"
+#include "psa/common/memory.hpp"
 #include "psa/data/dataset.hpp"
 #include "psa/data/frame.hpp"
 #include "psa/data/learning_map.hpp"
@@ -74,6 +75,8 @@ std::vector<data::FrameRef> select_frames(const std::vector<data::FrameRef>& fra
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Per-frame working arrays (kNN lists, trees) are reused instead of faulted in again for every frame.
+  psa::keep_freed_memory_for_reuse();
   CLI::App app{"Ground segmentation + HDBSCAN over a dataset: one cluster cache per frame (docs/clustering.md)",
                "psa-cluster"};
   cli::CommonOptions common;

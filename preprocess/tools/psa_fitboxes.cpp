@@ -19,6 +19,7 @@
 #include "psa/common/error.hpp"
 #include "psa/common/hash.hpp"
 #include "psa/common/log.hpp"
+#include "psa/common/memory.hpp"
 #include "psa/data/boxes_json.hpp"
 #include "psa/data/dataset.hpp"
 #include "psa/data/frame.hpp"
@@ -49,6 +50,8 @@ nlohmann::json summary_json(const std::map<std::string, preprocess::ClassSummary
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Per-frame working arrays (kNN lists, trees) are reused instead of faulted in again for every frame.
+  psa::keep_freed_memory_for_reuse();
   CLI::App app{"Cluster filters and box fitting over a dataset's cluster caches: one box cache per frame "
                "(docs/boxes.md)",
                "psa-fitboxes"};

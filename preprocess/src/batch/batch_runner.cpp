@@ -66,8 +66,9 @@ BatchReport run_batch(const std::vector<data::FrameRef>& frames, const BatchOpti
   std::size_t n_frames = 0;
   for (auto u : mine) n_frames += units[u].size();
 
-  std::vector<FrameOutcome> outcomes(frames.size());
-  std::vector<char> taken(frames.size(), 0);
+  std::vector<char> failed_flag(frames.size(), 0);
+  std::vector<std::string> errors(frames.size());  // empty strings: no allocation unless a frame fails
+  std::mutex summary_mutex;                         // guards report's value lists
   Progress progress(opt.label, n_frames, opt.progress);
   std::atomic<std::size_t> next{0}, n_done{0}, n_skip{0}, n_fail{0};
   auto worker = [&](int w) {
@@ -87,8 +88,16 @@ BatchReport run_batch(const std::vector<data::FrameRef>& frames, const BatchOpti
         }
         (o.status == FrameStatus::done ? n_done : o.status == FrameStatus::skipped ? n_skip : n_fail)++;
         progress.set_status(std::to_string(n_skip) + " skipped, " + std::to_string(n_fail) + " failed");
-        outcomes[i] = std::move(o);
-        taken[i] = 1;
+        if (o.status == FrameStatus::failed) {
+          failed_flag[i] = 1;
+          errors[i] = std::move(o.error);
+        } else {
+          std::lock_guard<std::mutex> lock(summary_mutex);
+          if (o.status == FrameStatus::done)
+            for (const auto& [key, v] : o.ms) report.ms_values[key].push_back(v);
+          for (const auto& [key, v] : o.stats.items())
+            if (v.is_number()) report.stat_values[key].push_back(v.get<double>());
+        }
         progress.advance();
       }
     }
@@ -100,50 +109,41 @@ BatchReport run_batch(const std::vector<data::FrameRef>& frames, const BatchOpti
   for (auto& t : threads) t.join();
   progress.finish();
 
-  for (std::size_t i = 0; i < frames.size(); ++i) {
-    if (!taken[i]) continue;
-    report.frames.push_back({frames[i].id, std::move(outcomes[i])});
-  }
+  report.frames = n_frames;
+  for (std::size_t i = 0; i < frames.size(); ++i)
+    if (failed_flag[i]) report.failures.push_back({frames[i].id, std::move(errors[i])});
+  // Workers append in completion order; sorted values make the summary independent of --jobs.
+  for (auto* values : {&report.ms_values, &report.stat_values})
+    for (auto& [key, v] : *values) std::sort(v.begin(), v.end());
   report.done = n_done, report.skipped = n_skip, report.failed = n_fail;
   report.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return report;
 }
 
 namespace {
-struct Agg {
-  std::vector<double> v;
-  nlohmann::json json() {
-    std::sort(v.begin(), v.end());
-    double sum = 0;
-    for (double x : v) sum += x;
-    return {{"mean", v.empty() ? 0.0 : sum / v.size()}, {"median", v.empty() ? 0.0 : v[v.size() / 2]},
-            {"min", v.empty() ? 0.0 : v.front()}, {"max", v.empty() ? 0.0 : v.back()}, {"total", sum}};
-  }
-};
+// Mean, median, min, max and total of values sorted ascending.
+nlohmann::json aggregate(const std::vector<double>& v) {
+  double sum = 0;
+  for (double x : v) sum += x;
+  return {{"mean", v.empty() ? 0.0 : sum / v.size()}, {"median", v.empty() ? 0.0 : v[v.size() / 2]},
+          {"min", v.empty() ? 0.0 : v.front()}, {"max", v.empty() ? 0.0 : v.back()}, {"total", sum}};
+}
 }  // namespace
 
 nlohmann::json BatchReport::to_json() const {
   nlohmann::json j;
   j["frames_in_dataset"] = total_in_dataset;
-  j["frames"] = frames.size();
+  j["frames"] = frames;
   j["done"] = done;
   j["skipped"] = skipped;
   j["failed"] = failed;
   j["wall_s"] = wall_s;
   j["frames_per_s"] = wall_s > 0 ? done / wall_s : 0.0;
-  std::map<std::string, Agg> ms, stats;
-  nlohmann::json failures = nlohmann::json::array();
-  for (const auto& f : frames) {
-    if (f.outcome.status == FrameStatus::failed) failures.push_back({{"frame", f.id}, {"error", f.outcome.error}});
-    if (f.outcome.status == FrameStatus::failed) continue;
-    if (f.outcome.status == FrameStatus::done)
-      for (const auto& [k, v] : f.outcome.ms) ms[k].v.push_back(v);
-    for (const auto& [k, v] : f.outcome.stats.items())
-      if (v.is_number()) stats[k].v.push_back(v.get<double>());
-  }
-  j["failed_frames"] = failures;
-  for (auto& [k, a] : ms) j["ms"][k] = a.json();
-  for (auto& [k, a] : stats) j["stats"][k] = a.json();
+  nlohmann::json list = nlohmann::json::array();
+  for (const auto& f : failures) list.push_back({{"frame", f.id}, {"error", f.error}});
+  j["failed_frames"] = list;
+  for (const auto& [k, v] : ms_values) j["ms"][k] = aggregate(v);
+  for (const auto& [k, v] : stat_values) j["stats"][k] = aggregate(v);
   return j;
 }
 
@@ -152,7 +152,7 @@ std::string BatchReport::to_text() const {
   char buf[256];
   std::string out;
   std::snprintf(buf, sizeof buf, "%zu frames: %zu done, %zu skipped (up to date), %zu failed in %.1f s (%.2f frames/s)\n",
-                frames.size(), done, skipped, failed, wall_s, j["frames_per_s"].get<double>());
+                frames, done, skipped, failed, wall_s, j["frames_per_s"].get<double>());
   out += buf;
   if (j.contains("ms")) {
     out += "time per frame (mean ms):";
@@ -168,8 +168,7 @@ std::string BatchReport::to_text() const {
                     v["mean"].get<double>(), v["median"].get<double>(), v["max"].get<double>());
       out += buf;
     }
-  for (const auto& f : frames)
-    if (f.outcome.status == FrameStatus::failed) out += "FAILED " + f.id + ": " + f.outcome.error + "\n";
+  for (const auto& f : failures) out += "FAILED " + f.id + ": " + f.error + "\n";
   return out;
 }
 

@@ -47,13 +47,19 @@ struct BatchOptions {
 BatchOptions batch_options_from_cli(const std::string& label, const cli::CommonOptions& common,
                                     const std::string& shard_text);
 
-struct FrameRecord {
+struct FrameFailure {
   std::string id;
-  FrameOutcome outcome;
+  std::string error;
 };
 
+// What a run keeps of its frames: counts, the failures, and one number per frame and key for the summary's
+// statistics. Outcomes themselves are not kept (a map and a JSON object per frame grew psa-fitboxes' RSS by
+// ~3 KB per frame in the soak test, 300 MB per 100k frames); 8 bytes per frame and key remain, for the medians.
 struct BatchReport {
-  std::vector<FrameRecord> frames;  // in id order, for the frames of this shard
+  std::size_t frames = 0;                  // frames of this shard
+  std::vector<FrameFailure> failures;      // in id order
+  std::map<std::string, std::vector<double>> ms_values;    // stage timings of the done frames
+  std::map<std::string, std::vector<double>> stat_values;  // numeric stats of the done and skipped frames
   std::size_t done = 0, skipped = 0, failed = 0;
   std::size_t total_in_dataset = 0; // before sharding
   double wall_s = 0;
