@@ -6,6 +6,9 @@ target_link_libraries(psa_preprocess PUBLIC psa_common psa_data Eigen3::Eigen nl
   PRIVATE CGAL::CGAL ${PCL_LIBRARIES})
 target_include_directories(psa_preprocess SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
 target_compile_definitions(psa_preprocess PRIVATE ${PCL_DEFINITIONS})
+# The kNN's AVX-512 kernel must compute distances exactly like the scalar code; GCC would otherwise contract
+# a*b + c into fused multiply-adds there (they round once, not twice).
+set_source_files_properties(src/cluster/kdtree.cpp src/cluster/hdbscan_mst.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 
 # Visualisation (OpenCV) is its own library so the rest of psa_preprocess stays free of it.
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/viz/CMakeLists.txt)

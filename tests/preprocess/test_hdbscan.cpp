@@ -49,6 +49,7 @@ TEST(Hdbscan, MatchesBruteForceOnRandomSetsWithTies) {
     p.cluster_selection_epsilon = (seed % 4) * 0.15;
     p.cluster_selection_method = (seed % 5 == 0) ? "leaf" : "eom";
     p.allow_single_cluster = seed % 6 == 0;
+    p.simd_knn = seed % 2 == 0;  // both kNN kernels (the SIMD one where the CPU has it)
     const auto fast = psa::preprocess::hdbscan(xyz.data(), n, p);
     const auto ref = bf::hdbscan(xyz, p);
     ASSERT_EQ(fast.mst.size(), n - 1);
@@ -106,14 +107,19 @@ TEST(Hdbscan, LabelsFromMstIgnoreEdgeOrder) {
 TEST(KdTree3, AllKnnMatchesSortingForEveryLeafSizeAndK) {
   // Slot 0 must hold the k-th distance and the k slots the k nearest (as a multiset of distances), also when k
   // exceeds the leaf size and when there are fewer points than k (the rest inf / UINT32_MAX).
+  // Both kernels (the AVX-512 one only where the CPU has it), leaves larger than its 16 lanes included.
+  using Kernel = psa::preprocess::KdTree3::KnnKernel;
+  std::vector<Kernel> kernels{Kernel::portable};
+  if (psa::preprocess::KdTree3::avx512_available()) kernels.push_back(Kernel::avx512);
   const auto xyz = blobs(11, 400, 0.05);
+  for (const Kernel kernel : kernels)
   for (const std::uint32_t leaf : {1u, 4u, 16u, 64u}) {
     for (const std::uint32_t n : {5u, 400u}) {
       psa::preprocess::KdTree3 tree(xyz.data(), n, leaf);
       for (const int k : {1, 7, 21, 40}) {
         std::vector<double> d2;
         std::vector<std::uint32_t> ids;
-        tree.all_knn(k, d2, ids);
+        tree.all_knn(k, d2, ids, kernel);
         ASSERT_EQ(d2.size(), std::size_t{n} * k);
         for (std::uint32_t q = 0; q < n; ++q) {
           std::vector<double> all;
@@ -124,7 +130,7 @@ TEST(KdTree3, AllKnnMatchesSortingForEveryLeafSizeAndK) {
           std::vector<double> got(d2.begin() + std::size_t{q} * k, d2.begin() + std::size_t{q + 1} * k);
           const std::size_t found = std::min<std::size_t>(k, n);
           if (found == std::size_t(k)) {
-            ASSERT_EQ(got[0], all[k - 1]) << "leaf " << leaf << " k " << k << " query " << q;
+            ASSERT_EQ(got[0], all[k - 1]) << "kernel " << int(kernel) << " leaf " << leaf << " k " << k << " query " << q;
           }
           for (std::size_t j = 0; j < found; ++j) {  // each slot's id is at that slot's distance
             const std::uint32_t id = ids[std::size_t{q} * k + j];
@@ -135,8 +141,58 @@ TEST(KdTree3, AllKnnMatchesSortingForEveryLeafSizeAndK) {
           std::sort(got.begin(), got.end());
           for (std::size_t j = 0; j < std::size_t(k); ++j)
             ASSERT_EQ(got[j], j < found ? all[j] : std::numeric_limits<double>::infinity())
-                << "leaf " << leaf << " n " << n << " k " << k << " query " << q << " rank " << j;
+                << "kernel " << int(kernel) << " leaf " << leaf << " n " << n << " k " << k << " query " << q
+                << " rank " << j;
         }
+      }
+    }
+  }
+}
+
+TEST(KdTree3, Avx512KernelEqualsPortableOnTiesDuplicatesAndExtremeScales) {
+  // The AVX-512 kernel filters in float; its results must equal the portable kernel's bit for bit, including
+  // where its per-query lists overflow with near-ties (many duplicates: the portable fallback answers those),
+  // at tiny scales (float underflow) and far from the origin (large float rounding).
+  if (!psa::preprocess::KdTree3::avx512_available()) GTEST_SKIP() << "this CPU has no AVX-512F";
+  using Kernel = psa::preprocess::KdTree3::KnnKernel;
+  struct Case {
+    const char* name;
+    std::vector<float> xyz;
+  };
+  std::vector<Case> cases;
+  cases.push_back({"grid 0.2 m (duplicates)", blobs(5, 3000, 0.2)});
+  cases.push_back({"continuous", blobs(6, 3000, 0.0)});
+  {
+    auto xyz = blobs(7, 600, 0.0);  // every point 30 times: lists overflow with exact ties
+    std::vector<float> rep;
+    for (int r = 0; r < 30; ++r) rep.insert(rep.end(), xyz.begin(), xyz.end());
+    cases.push_back({"30 copies", rep});
+  }
+  {
+    auto xyz = blobs(8, 2000, 0.0);
+    for (auto& v : xyz) v *= 1e-17f;  // squared distances ~1e-34: below the float floor
+    cases.push_back({"tiny scale", xyz});
+  }
+  {
+    auto xyz = blobs(9, 2000, 0.01);
+    for (std::size_t i = 0; i < xyz.size(); i += 3) xyz[i] += 4.0e5f;  // 0.03 m float spacing
+    cases.push_back({"far from origin", xyz});
+  }
+  for (const auto& c : cases) {
+    const auto n = static_cast<std::uint32_t>(c.xyz.size() / 3);
+    psa::preprocess::KdTree3 tree(c.xyz.data(), n, 16);
+    for (const int k : {1, 6, 21, 61}) {
+      std::vector<double> d_ref, d_simd;
+      std::vector<std::uint32_t> i_ref, i_simd;
+      tree.all_knn(k, d_ref, i_ref, Kernel::portable);
+      tree.all_knn(k, d_simd, i_simd, Kernel::avx512);
+      ASSERT_EQ(d_simd.size(), d_ref.size());
+      for (std::uint32_t q = 0; q < n; ++q) {
+        std::vector<double> a(d_ref.begin() + std::size_t{q} * k, d_ref.begin() + std::size_t{q + 1} * k);
+        std::vector<double> b(d_simd.begin() + std::size_t{q} * k, d_simd.begin() + std::size_t{q + 1} * k);
+        ASSERT_EQ(b[0], a[0]) << c.name << " k " << k << " query " << q << ": k-th distance";
+        std::sort(a.begin(), a.end()), std::sort(b.begin(), b.end());
+        ASSERT_EQ(b, a) << c.name << " k " << k << " query " << q;
       }
     }
   }

@@ -44,7 +44,8 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
   const int K = static_cast<int>(std::min<std::size_t>(params.effective_min_samples() + 1, n));
   std::vector<double> knn_d2;
   std::vector<std::uint32_t> knn_id;
-  tree.all_knn(K, knn_d2, knn_id);
+  tree.all_knn(K, knn_d2, knn_id,
+               params.simd_knn ? KdTree3::KnnKernel::automatic : KdTree3::KnnKernel::portable);
   std::vector<double> core2(N);  // squared core distance per tree slot
   for (std::uint32_t q = 0; q < N; ++q) core2[q] = knn_d2[std::size_t{q} * K];  // heap root = k-th distance
   res.ms_knn = ms_since(t0);

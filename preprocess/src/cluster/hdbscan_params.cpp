@@ -27,7 +27,8 @@ config::Params bind_params(HdbscanParams& p) {
       .add("allow_single_cluster", &p.allow_single_cluster, "allow one cluster of everything")
       .add("max_cluster_size", &p.max_cluster_size, "points, largest selectable cluster (0 = no limit)")
       .add("keep_largest", &p.keep_largest, "keep only the N largest clusters (0 = all)")
-      .add("leaf_size", &p.leaf_size, "KD-tree leaf size");
+      .add("leaf_size", &p.leaf_size, "KD-tree leaf size")
+      .add("simd_knn", &p.simd_knn, "AVX-512 kNN kernel where the CPU has it (same results, speed only)");
   return b;
 }
 

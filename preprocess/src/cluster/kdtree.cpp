@@ -1,32 +1,39 @@
 #include "psa/preprocess/cluster/kdtree.hpp"
 
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#define PSA_HAVE_AVX512_KERNEL 1
+#endif
+
 #include <algorithm>
 #include <limits>
+#include <memory>
 #include <numeric>
 #include <stdexcept>
 #include <type_traits>
 
+#include "psa/common/error.hpp"
+
 namespace psa::preprocess {
 
+// A point during the build: its coordinates next to its input index, so that the median splits move 16-byte
+// records through contiguous memory instead of chasing an index permutation.
+struct KdTree3::BuildPoint {
+  float c[3];
+  std::uint32_t index;
+};
+
 KdTree3::KdTree3(const float* xyz, std::uint32_t n, std::uint32_t leaf_size) {
-  // Build over an index permutation (input order coordinates stay put), then lay the coordinates out in tree
-  // order once: no per-level copies of the coordinate arrays.
-  x_.resize(n), y_.resize(n), z_.resize(n), index_.resize(n);
-  for (std::uint32_t i = 0; i < n; ++i) {
-    x_[i] = xyz[3 * i], y_[i] = xyz[3 * i + 1], z_[i] = xyz[3 * i + 2];
-    index_[i] = i;
-  }
+  std::vector<BuildPoint> pts(n);
+  for (std::uint32_t i = 0; i < n; ++i) pts[i] = {{xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]}, i};
   nodes_.reserve(2 * (n / std::max<std::uint32_t>(leaf_size, 1) + 1));
-  if (n > 0) build(0, n, std::max<std::uint32_t>(leaf_size, 1));
-  std::vector<float> t(n);
-  for (auto* v : {&x_, &y_, &z_}) {
-    for (std::uint32_t k = 0; k < n; ++k) t[k] = (*v)[index_[k]];
-    v->swap(t);
-  }
+  if (n > 0) build(pts.data(), 0, n, std::max<std::uint32_t>(leaf_size, 1));
+  // Tree order, as structure of arrays.
+  x_.resize(n), y_.resize(n), z_.resize(n), index_.resize(n);
+  for (std::uint32_t k = 0; k < n; ++k) x_[k] = pts[k].c[0], y_[k] = pts[k].c[1], z_[k] = pts[k].c[2], index_[k] = pts[k].index;
 }
 
-std::int32_t KdTree3::build(std::uint32_t begin, std::uint32_t end, std::uint32_t leaf_size) {
-  // During the build x_, y_, z_ are in input order and index_[begin, end) lists the node's points.
+std::int32_t KdTree3::build(BuildPoint* pts, std::uint32_t begin, std::uint32_t end, std::uint32_t leaf_size) {
   const auto id = static_cast<std::int32_t>(nodes_.size());
   nodes_.push_back({});
   Node nd;
@@ -34,22 +41,20 @@ std::int32_t KdTree3::build(std::uint32_t begin, std::uint32_t end, std::uint32_
   nd.lo[0] = nd.lo[1] = nd.lo[2] = std::numeric_limits<float>::max();
   nd.hi[0] = nd.hi[1] = nd.hi[2] = std::numeric_limits<float>::lowest();
   for (std::uint32_t k = begin; k < end; ++k) {
-    const std::uint32_t i = index_[k];
-    nd.lo[0] = std::min(nd.lo[0], x_[i]), nd.hi[0] = std::max(nd.hi[0], x_[i]);
-    nd.lo[1] = std::min(nd.lo[1], y_[i]), nd.hi[1] = std::max(nd.hi[1], y_[i]);
-    nd.lo[2] = std::min(nd.lo[2], z_[i]), nd.hi[2] = std::max(nd.hi[2], z_[i]);
+    for (int d = 0; d < 3; ++d) nd.lo[d] = std::min(nd.lo[d], pts[k].c[d]), nd.hi[d] = std::max(nd.hi[d], pts[k].c[d]);
   }
   if (end - begin > leaf_size) {
-    // Split the widest dimension at the median; nth_element keeps this O(n log n) overall.
+    // Split the widest dimension at the median; nth_element keeps this O(n log n) overall. Equal coordinates
+    // are ordered by input index, so the tree does not depend on the standard library's nth_element.
     const float ext[3] = {nd.hi[0] - nd.lo[0], nd.hi[1] - nd.lo[1], nd.hi[2] - nd.lo[2]};
     const int dim = ext[0] >= ext[1] ? (ext[0] >= ext[2] ? 0 : 2) : (ext[1] >= ext[2] ? 1 : 2);
     if (ext[dim] > 0) {
-      const std::vector<float>& key = dim == 0 ? x_ : (dim == 1 ? y_ : z_);
       const std::uint32_t mid = (end - begin) / 2;
-      std::nth_element(index_.begin() + begin, index_.begin() + begin + mid, index_.begin() + end,
-                       [&](std::uint32_t a, std::uint32_t b) { return key[a] < key[b] || (key[a] == key[b] && a < b); });
-      nd.left = build(begin, begin + mid, leaf_size);
-      nd.right = build(begin + mid, end, leaf_size);
+      std::nth_element(pts + begin, pts + begin + mid, pts + end, [dim](const BuildPoint& a, const BuildPoint& b) {
+        return a.c[dim] < b.c[dim] || (a.c[dim] == b.c[dim] && a.index < b.index);
+      });
+      nd.left = build(pts, begin, begin + mid, leaf_size);
+      nd.right = build(pts, begin + mid, end, leaf_size);
       nodes_[nd.left].parent = id;
       nodes_[nd.right].parent = id;
     }
@@ -60,28 +65,35 @@ std::int32_t KdTree3::build(std::uint32_t begin, std::uint32_t end, std::uint32_
   return id;
 }
 
-void KdTree3::all_knn(int k, std::vector<double>& dist2, std::vector<std::uint32_t>& ids) const {
-  const std::uint32_t n = size();
-  const auto K = static_cast<std::uint32_t>(std::max(k, 1));
-  // Leaves in node-id order cover tree slots 0..n-1 left to right, so each leaf's results are appended: no
-  // fill of the whole output first (13 MB for 52k points and k = 21).
-  dist2.clear(), ids.clear();
-  dist2.reserve(std::size_t{n} * K), ids.reserve(std::size_t{n} * K);
-  if (n == 0) return;
-  // Queries are answered a leaf at a time: the tree is walked once per query leaf with the leaf's box and the
-  // largest current k-th distance of its points, which amortises the traversal over the leaf's points.
-  // Each query keeps its K best in a max-heap (in a per-leaf buffer, appended to the output when the leaf is
-  // done): the root (slot 0) is the k-th distance, which is all HDBSCAN needs from the order.
+namespace {
+
+// Buffers reused across leaves, so that the search allocates nothing per leaf.
+struct KnnScratch {
   NodeStack stack;
   std::vector<float> d2f;             // float squared distances from one query to one leaf
-  std::vector<std::uint32_t> pass;   // leaf slots that survive the float prefilter
+  std::vector<std::uint32_t> pass;    // leaf slots that survive the float prefilter
+  std::vector<std::uint32_t> fill;    // heap size per query of the current block
+  std::vector<double> heap_d;         // the current block's heaps (squared distances), K + 1 slots per query
+  std::vector<std::uint32_t> heap_i;
+  std::vector<double> out_d;          // one block's results, K per query, before they are appended
+  std::vector<std::uint32_t> out_i;
+};
+
+// Exact k nearest neighbours of the `nq` tree slots starting at `first`, which all lie in leaf `li`; K results
+// per query written to out_d / out_i (max-heap order). Scalar code for any CPU; also the AVX-512 kernel's
+// fallback for queries with too many near-ties.
+void knn_block_portable(const KdTree3& t, std::size_t li, std::uint32_t first, std::uint32_t nq, std::uint32_t K,
+                        KnnScratch& sc, double* out_d, std::uint32_t* out_i) {
+  const auto& nodes = t.nodes();
+  const float *X = t.x().data(), *Y = t.y().data(), *Z = t.z().data();
+  const KdTree3::Node& L = nodes[li];
+  // The block is searched together: the tree is walked once with the leaf's box and the largest current k-th
+  // distance of its queries, which amortises the traversal over them. Each query keeps its K best in a
+  // max-heap: the root (slot 0) is the k-th distance, which is all HDBSCAN needs from the order.
   // Outside this range of squared distances (m^2) the float prefilter is skipped: above, floats could overflow
   // (this also covers the not-yet-full heap, inf); below, float underflow would no longer be negligible
   // against the margin (this covers duplicates, t = 0).
   constexpr double kFloatFilterMin = 1e-30, kFloatFilterMax = 1e30;
-  std::vector<std::uint32_t> fill;  // heap size per query of the current leaf
-  std::vector<double> heap_d;       // the current leaf's heaps (squared distances), K + 1 slots per query
-  std::vector<std::uint32_t> heap_i;
   auto push = [K](double* hd, std::uint32_t* hi, std::uint32_t& size, double d, std::uint32_t id) {
     std::uint32_t pos;
     if (size < K) {
@@ -106,98 +118,283 @@ void KdTree3::all_knn(int k, std::vector<double>& dist2, std::vector<std::uint32
     }
     hd[pos] = d, hi[pos] = id;
   };
-  for (std::size_t li = 0; li < nodes_.size(); ++li) {
-    const Node& L = nodes_[li];
-    if (!L.leaf()) continue;
-    const std::uint32_t nq = L.end - L.begin;
-    if (dist2.size() != std::size_t{L.begin} * K) throw std::logic_error("KD-tree leaves are not in slot order");
-    fill.assign(nq, 0);
-    // The leaf's heaps live in a local buffer of K + 1 slots per query, the last one a -inf sentinel.
-    heap_d.assign(std::size_t{nq} * (K + 1), std::numeric_limits<double>::infinity());
-    heap_i.assign(std::size_t{nq} * (K + 1), std::numeric_limits<std::uint32_t>::max());
-    for (std::uint32_t a = 0; a < nq; ++a) heap_d[std::size_t{a} * (K + 1) + K] = -std::numeric_limits<double>::infinity();
-    auto thr = [&](std::uint32_t a) {
-      return fill[a] < K ? std::numeric_limits<double>::infinity() : heap_d[std::size_t{a} * (K + 1)];
-    };
-    auto scan = [&](const Node& M) {
-      const std::uint32_t m = M.end - M.begin;
-      const float *mx = &x_[M.begin], *my = &y_[M.begin], *mz = &z_[M.begin];
-      d2f.resize(m), pass.resize(m);
-      for (std::uint32_t a = 0; a < nq; ++a) {
-        const std::uint32_t p = L.begin + a;
-        const double px = x_[p], py = y_[p], pz = z_[p];
-        const double t = thr(a);
-        if (box_dist2(M, px, py, pz) > t) continue;
-        double* hd = &heap_d[std::size_t{a} * (K + 1)];
-        std::uint32_t* hi = &heap_i[std::size_t{a} * (K + 1)];
-        if (!(t < kFloatFilterMax) || t < kFloatFilterMin) {  // heap not full yet, duplicates, absurd coordinates
-          for (std::uint32_t j = 0; j < m; ++j)
-            push(hd, hi, fill[a], squared_distance(px, py, pz, mx[j], my[j], mz[j]), M.begin + j);
-          continue;
-        }
-        // Float prefilter: a float squared distance is within a relative ~3e-7 of the exact one (five roundings
-        // of 2^-24, plus at most ~1e-44 absolute from underflow), so a point it puts beyond t (1 + 4e-6) is
-        // certainly not nearer than t. Only the survivors get the exact double distance, so core distances stay
-        // bit-identical to the double computation.
-        const float fx = x_[p], fy = y_[p], fz = z_[p];
-        const auto tf = static_cast<float>(t * (1 + 4e-6));
-        for (std::uint32_t j = 0; j < m; ++j) {  // vectorisable
-          const float dx = fx - mx[j], dy = fy - my[j], dz = fz - mz[j];
-          d2f[j] = dx * dx + dy * dy + dz * dz;
-        }
-        std::uint32_t survivors = 0;
-        for (std::uint32_t j = 0; j < m; ++j) {  // branch-free compaction
-          pass[survivors] = j;
-          survivors += d2f[j] <= tf;
-        }
-        for (std::uint32_t s = 0; s < survivors; ++s) {
-          const std::uint32_t j = pass[s];
+  auto& fill = sc.fill;
+  auto& heap_d = sc.heap_d;
+  auto& heap_i = sc.heap_i;
+  fill.assign(nq, 0);
+  // K + 1 slots per query, the last one a -inf sentinel.
+  heap_d.assign(std::size_t{nq} * (K + 1), std::numeric_limits<double>::infinity());
+  heap_i.assign(std::size_t{nq} * (K + 1), std::numeric_limits<std::uint32_t>::max());
+  for (std::uint32_t a = 0; a < nq; ++a) heap_d[std::size_t{a} * (K + 1) + K] = -std::numeric_limits<double>::infinity();
+  auto thr = [&](std::uint32_t a) {
+    return fill[a] < K ? std::numeric_limits<double>::infinity() : heap_d[std::size_t{a} * (K + 1)];
+  };
+  auto scan = [&](const KdTree3::Node& M) {
+    const std::uint32_t m = M.end - M.begin;
+    const float *mx = X + M.begin, *my = Y + M.begin, *mz = Z + M.begin;
+    sc.d2f.resize(m), sc.pass.resize(m);
+    float* d2f = sc.d2f.data();
+    std::uint32_t* pass = sc.pass.data();
+    for (std::uint32_t a = 0; a < nq; ++a) {
+      const std::uint32_t p = first + a;
+      const double px = X[p], py = Y[p], pz = Z[p];
+      const double tq = thr(a);
+      if (KdTree3::box_dist2(M, px, py, pz) > tq) continue;
+      double* hd = &heap_d[std::size_t{a} * (K + 1)];
+      std::uint32_t* hi = &heap_i[std::size_t{a} * (K + 1)];
+      if (!(tq < kFloatFilterMax) || tq < kFloatFilterMin) {  // heap not full yet, duplicates, absurd coordinates
+        for (std::uint32_t j = 0; j < m; ++j)
           push(hd, hi, fill[a], squared_distance(px, py, pz, mx[j], my[j], mz[j]), M.begin + j);
-        }
+        continue;
       }
-    };
-    auto bound = [&] {
-      double r = 0;
-      for (std::uint32_t a = 0; a < nq; ++a) r = std::max(r, thr(a));
-      return r;
-    };
-    // Start at the query leaf and climb: at each ancestor, search the sibling subtree; stop as soon as every
-    // query's k-th distance is within the ancestor's box (nothing outside can be nearer).
-    scan(L);
+      // Float prefilter: a float squared distance is within a relative ~3e-7 of the exact one (five roundings
+      // of 2^-24, plus at most ~1e-44 absolute from underflow), so a point it puts beyond t (1 + 4e-6) is
+      // certainly not nearer than t. Only the survivors get the exact double distance, so core distances stay
+      // bit-identical to the double computation.
+      const float fx = X[p], fy = Y[p], fz = Z[p];
+      const auto tf = static_cast<float>(tq * (1 + 4e-6));
+      for (std::uint32_t j = 0; j < m; ++j) {  // vectorisable
+        const float dx = fx - mx[j], dy = fy - my[j], dz = fz - mz[j];
+        d2f[j] = dx * dx + dy * dy + dz * dz;
+      }
+      std::uint32_t survivors = 0;
+      for (std::uint32_t j = 0; j < m; ++j) {  // branch-free compaction
+        pass[survivors] = j;
+        survivors += d2f[j] <= tf;
+      }
+      for (std::uint32_t s = 0; s < survivors; ++s) {
+        const std::uint32_t j = pass[s];
+        push(hd, hi, fill[a], squared_distance(px, py, pz, mx[j], my[j], mz[j]), M.begin + j);
+      }
+    }
+  };
+  auto bound = [&] {
+    double r = 0;
+    for (std::uint32_t a = 0; a < nq; ++a) r = std::max(r, thr(a));
+    return r;
+  };
+  // Start at the query leaf and climb: at each ancestor, search the sibling subtree; stop as soon as every
+  // query's k-th distance is within the ancestor's box (nothing outside can be nearer).
+  scan(L);
+  double R = bound();
+  auto from = static_cast<std::int32_t>(li);
+  for (std::int32_t up = L.parent; up >= 0; from = up, up = nodes[up].parent) {
+    const KdTree3::Node& A = nodes[from];
+    bool enclosed = true;
+    for (std::uint32_t a = 0; a < nq && enclosed; ++a) {
+      const std::uint32_t p = first + a;
+      const double in = KdTree3::inner_dist(A, X[p], Y[p], Z[p]);
+      enclosed = in * in >= thr(a);
+    }
+    if (enclosed) break;
+    const std::int32_t sibling = nodes[up].left == from ? nodes[up].right : nodes[up].left;
+    sc.stack.clear();
+    sc.stack.push_back(sibling);
+    while (!sc.stack.empty()) {
+      const std::int32_t id = sc.stack.back();
+      sc.stack.pop_back();
+      const KdTree3::Node& nd = nodes[id];
+      if (KdTree3::box_box_dist2(nd, L) > R) continue;
+      if (nd.leaf()) {
+        scan(nd);
+        R = bound();
+        continue;
+      }
+      const double dl = KdTree3::box_box_dist2(nodes[nd.left], L), dr = KdTree3::box_box_dist2(nodes[nd.right], L);
+      push_children_nearer_first(sc.stack, nd, dl, dr);
+    }
+  }
+  for (std::uint32_t a = 0; a < nq; ++a) {
+    const double* hd = &heap_d[std::size_t{a} * (K + 1)];
+    const std::uint32_t* hi = &heap_i[std::size_t{a} * (K + 1)];
+    std::copy(hd, hd + K, out_d + std::size_t{a} * K);
+    std::copy(hi, hi + K, out_i + std::size_t{a} * K);
+  }
+}
+
+#ifdef PSA_HAVE_AVX512_KERNEL
+// GCC 12's own intrinsics (_mm512_max_ps, _mm512_reduce_max_ps) start from _mm512_undefined_ps(), which its
+// -Wmaybe-uninitialized reports as a use of an uninitialised value; a known false positive.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+// The AVX-512 kernel answers 16 queries of a leaf at once, one per lane. Each lane keeps its K + kExtra
+// nearest candidates sorted by float squared distance; a candidate point is inserted only if some lane has it
+// within its current threshold (the K-th float distance times 1 + 8e-6), which after the first few leaves
+// skips most points with one compare. At the end each query has every point whose float distance is within
+// that threshold (unless more than K + kExtra are, then the portable code answers it); the float error of
+// ~3e-7 is far inside the margin, so the exact K nearest are among them, and their double distances decide.
+constexpr std::uint32_t kExtra = 3;            // list slots beyond K, room for near-ties
+constexpr std::uint32_t kMaxList = 64;         // K + kExtra at most; larger K uses the portable code
+constexpr float kListMargin = 1.0f + 8e-6f;    // relative, far above the float error of ~3e-7
+constexpr float kListFloor = 1e-30f;           // m^2; below this float underflow is no longer negligible
+
+struct Avx512Block {
+  __m512 qx, qy, qz;
+  __m512 s[kMaxList];        // per lane: ascending float squared distances
+  __m512i si[kMaxList];      // per lane: the tree slots of those distances
+  __m512 th;                 // per lane: insertion threshold
+  std::uint32_t KE = 0, K = 0;
+};
+
+__attribute__((target("avx512f"))) inline void avx512_scan(Avx512Block& b, const float* X, const float* Y,
+                                                          const float* Z, std::uint32_t begin, std::uint32_t end) {
+  const __m512 margin = _mm512_set1_ps(kListMargin), floor = _mm512_set1_ps(kListFloor);
+  const std::uint32_t last = b.KE - 1;
+  for (std::uint32_t j = begin; j < end; ++j) {
+    const __m512 dx = _mm512_sub_ps(b.qx, _mm512_set1_ps(X[j]));
+    const __m512 dy = _mm512_sub_ps(b.qy, _mm512_set1_ps(Y[j]));
+    const __m512 dz = _mm512_sub_ps(b.qz, _mm512_set1_ps(Z[j]));
+    const __m512 d = _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(dx, dx), _mm512_mul_ps(dy, dy)), _mm512_mul_ps(dz, dz));
+    if (!_mm512_cmp_ps_mask(d, b.th, _CMP_LE_OQ)) continue;
+    // Insertion from the back of the sorted lists: level i takes s[i-1] where d is below it, d where d falls
+    // between s[i-1] and s[i], and keeps s[i] otherwise. The first level where no lane's d is below s[i-1] ends
+    // it, as nothing in front moves.
+    const __m512i dj = _mm512_set1_epi32(static_cast<int>(j));
+    __mmask16 lt = _mm512_cmp_ps_mask(d, b.s[last], _CMP_LT_OQ);
+    for (std::uint32_t i = last; lt; --i) {
+      __m512 v = _mm512_mask_blend_ps(lt, b.s[i], d);
+      __m512i vi = _mm512_mask_blend_epi32(lt, b.si[i], dj);
+      __mmask16 prev = 0;
+      if (i > 0) {
+        prev = _mm512_cmp_ps_mask(d, b.s[i - 1], _CMP_LT_OQ);
+        v = _mm512_mask_blend_ps(prev, v, b.s[i - 1]);
+        vi = _mm512_mask_blend_epi32(prev, vi, b.si[i - 1]);
+      }
+      b.s[i] = v, b.si[i] = vi;
+      lt = prev;
+    }
+    b.th = _mm512_max_ps(_mm512_mul_ps(b.s[b.K - 1], margin), floor);
+  }
+}
+
+__attribute__((target("avx512f"))) void knn_leaf_avx512(const KdTree3& t, std::size_t li, std::uint32_t K,
+                                                        KnnScratch& sc, Avx512Block& b, std::vector<double>& dist2,
+                                                        std::vector<std::uint32_t>& ids) {
+  const auto& nodes = t.nodes();
+  const float *X = t.x().data(), *Y = t.y().data(), *Z = t.z().data();
+  const KdTree3::Node& L = nodes[li];
+  b.K = K, b.KE = K + kExtra;
+  const __m512 inf = _mm512_set1_ps(std::numeric_limits<float>::infinity());
+  for (std::uint32_t c0 = L.begin; c0 < L.end; c0 += 16) {
+    const std::uint32_t nq = std::min<std::uint32_t>(16, L.end - c0);
+    alignas(64) float qx[16], qy[16], qz[16];
+    for (std::uint32_t a = 0; a < 16; ++a) {
+      const std::uint32_t p = c0 + (a < nq ? a : 0);  // spare lanes repeat the first query
+      qx[a] = X[p], qy[a] = Y[p], qz[a] = Z[p];
+    }
+    b.qx = _mm512_load_ps(qx), b.qy = _mm512_load_ps(qy), b.qz = _mm512_load_ps(qz);
+    for (std::uint32_t i = 0; i < b.KE; ++i) b.s[i] = inf, b.si[i] = _mm512_set1_epi32(-1);
+    b.th = inf;
+    // The pruning bound is the largest lane threshold, widened by 1e-6 so that a box further away than it holds
+    // no point whose float distance could still pass a threshold.
+    auto bound = [&b]() __attribute__((target("avx512f"))) { return double(_mm512_reduce_max_ps(b.th)) * (1 + 1e-6); };
+    avx512_scan(b, X, Y, Z, L.begin, L.end);
     double R = bound();
-    std::int32_t from = static_cast<std::int32_t>(li);
-    for (std::int32_t up = L.parent; up >= 0; from = up, up = nodes_[up].parent) {
-      const Node& A = nodes_[from];
+    alignas(64) float th[16];
+    auto from = static_cast<std::int32_t>(li);
+    for (std::int32_t up = L.parent; up >= 0; from = up, up = nodes[up].parent) {
+      const KdTree3::Node& A = nodes[from];
+      _mm512_store_ps(th, b.th);
       bool enclosed = true;
       for (std::uint32_t a = 0; a < nq && enclosed; ++a) {
-        const std::uint32_t p = L.begin + a;
-        const double in = KdTree3::inner_dist(A, x_[p], y_[p], z_[p]);
-        enclosed = in * in >= thr(a);
+        const double in = KdTree3::inner_dist(A, qx[a], qy[a], qz[a]);
+        enclosed = in * in >= double(th[a]) * (1 + 1e-6);
       }
       if (enclosed) break;
-      const std::int32_t sibling = nodes_[up].left == from ? nodes_[up].right : nodes_[up].left;
-      stack.clear();
-      stack.push_back(sibling);
-      while (!stack.empty()) {
-        const std::int32_t id = stack.back();
-        stack.pop_back();
-        const Node& nd = nodes_[id];
+      const std::int32_t sibling = nodes[up].left == from ? nodes[up].right : nodes[up].left;
+      sc.stack.clear();
+      sc.stack.push_back(sibling);
+      while (!sc.stack.empty()) {
+        const std::int32_t id = sc.stack.back();
+        sc.stack.pop_back();
+        const KdTree3::Node& nd = nodes[id];
         if (KdTree3::box_box_dist2(nd, L) > R) continue;
         if (nd.leaf()) {
-          scan(nd);
+          avx512_scan(b, X, Y, Z, nd.begin, nd.end);
           R = bound();
           continue;
         }
-        const double dl = KdTree3::box_box_dist2(nodes_[nd.left], L), dr = KdTree3::box_box_dist2(nodes_[nd.right], L);
-        push_children_nearer_first(stack, nd, dl, dr);
+        const double dl = KdTree3::box_box_dist2(nodes[nd.left], L), dr = KdTree3::box_box_dist2(nodes[nd.right], L);
+        push_children_nearer_first(sc.stack, nd, dl, dr);
       }
     }
+    // Per query: exact double distances of the list entries within the threshold, the K smallest of them.
+    alignas(64) float sv[kMaxList][16];
+    alignas(64) std::uint32_t sid[kMaxList][16];
+    for (std::uint32_t i = 0; i < b.KE; ++i) _mm512_store_ps(sv[i], b.s[i]), _mm512_store_si512(sid[i], b.si[i]);
+    _mm512_store_ps(th, b.th);
+    sc.out_d.resize(std::size_t{nq} * K), sc.out_i.resize(std::size_t{nq} * K);
     for (std::uint32_t a = 0; a < nq; ++a) {
-      const double* hd = &heap_d[std::size_t{a} * (K + 1)];
-      const std::uint32_t* hi = &heap_i[std::size_t{a} * (K + 1)];
-      dist2.insert(dist2.end(), hd, hd + K);
-      ids.insert(ids.end(), hi, hi + K);
+      double* od = &sc.out_d[std::size_t{a} * K];
+      std::uint32_t* oi = &sc.out_i[std::size_t{a} * K];
+      const float tf = th[a];
+      if (!(sv[b.KE - 1][a] > tf)) {  // the list may have dropped a point within the threshold
+        knn_block_portable(t, li, c0 + a, 1, K, sc, od, oi);
+        continue;
+      }
+      double cd[kMaxList];
+      std::uint32_t ci[kMaxList];
+      std::uint32_t m = 0;
+      for (std::uint32_t i = 0; i < b.KE && sv[i][a] <= tf; ++i) {
+        const std::uint32_t j = sid[i][a];
+        const double d = squared_distance(qx[a], qy[a], qz[a], X[j], Y[j], Z[j]);
+        std::uint32_t p = m++;  // insertion sort: the float order is nearly the double order
+        while (p > 0 && cd[p - 1] > d) cd[p] = cd[p - 1], ci[p] = ci[p - 1], --p;
+        cd[p] = d, ci[p] = j;
+      }
+      for (std::uint32_t r = 0; r < K; ++r) od[r] = cd[K - 1 - r], oi[r] = ci[K - 1 - r];  // descending: a max-heap
     }
+    dist2.insert(dist2.end(), sc.out_d.begin(), sc.out_d.end());
+    ids.insert(ids.end(), sc.out_i.begin(), sc.out_i.end());
+  }
+}
+#pragma GCC diagnostic pop
+#endif
+
+}  // namespace
+
+bool KdTree3::avx512_available() {
+#ifdef PSA_HAVE_AVX512_KERNEL
+  return __builtin_cpu_supports("avx512f");
+#else
+  return false;
+#endif
+}
+
+void KdTree3::all_knn(int k, std::vector<double>& dist2, std::vector<std::uint32_t>& ids, KnnKernel kernel) const {
+  const std::uint32_t n = size();
+  const auto K = static_cast<std::uint32_t>(std::max(k, 1));
+  if (kernel == KnnKernel::avx512 && !avx512_available())
+    throw Error("the AVX-512 kNN kernel was requested but this CPU (or build) has no AVX-512F");
+  // Leaves in node-id order cover tree slots 0..n-1 left to right, so each leaf's results are appended: no
+  // fill of the whole output first (13 MB for 52k points and k = 21).
+  dist2.clear(), ids.clear();
+  dist2.reserve(std::size_t{n} * K), ids.reserve(std::size_t{n} * K);
+  if (n == 0) return;
+  KnnScratch sc;
+#ifdef PSA_HAVE_AVX512_KERNEL
+  // The lists need K + kExtra slots, and every query needs K real points (fewer points than K: portable).
+  const bool simd = kernel != KnnKernel::portable && avx512_available() && K + kExtra <= kMaxList && n >= K;
+  std::unique_ptr<Avx512Block> block;
+  if (simd) block = std::make_unique<Avx512Block>();
+#else
+  const bool simd = false;
+#endif
+  for (std::size_t li = 0; li < nodes_.size(); ++li) {
+    const Node& L = nodes_[li];
+    if (!L.leaf()) continue;
+    if (dist2.size() != std::size_t{L.begin} * K) throw std::logic_error("KD-tree leaves are not in slot order");
+#ifdef PSA_HAVE_AVX512_KERNEL
+    if (simd) {
+      knn_leaf_avx512(*this, li, K, sc, *block, dist2, ids);
+      continue;
+    }
+#endif
+    const std::uint32_t nq = L.end - L.begin;
+    sc.out_d.resize(std::size_t{nq} * K), sc.out_i.resize(std::size_t{nq} * K);
+    knn_block_portable(*this, li, L.begin, nq, K, sc, sc.out_d.data(), sc.out_i.data());
+    dist2.insert(dist2.end(), sc.out_d.begin(), sc.out_d.end());
+    ids.insert(ids.end(), sc.out_i.begin(), sc.out_i.end());
   }
 }
 

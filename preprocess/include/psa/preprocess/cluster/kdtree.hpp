@@ -31,10 +31,20 @@ class KdTree3 {
   const std::vector<float>& z() const { return z_; }
   const std::vector<std::uint32_t>& index() const { return index_; }
 
+  // Which implementation all_knn uses. Both give the same distances bit for bit (the SIMD one filters in float
+  // with a proven margin and finishes in double); only the speed differs.
+  enum class KnnKernel {
+    automatic,  // AVX-512 when the CPU has it, else portable
+    portable,   // scalar code, any CPU
+    avx512,     // one SIMD lane per query (16 queries at once); psa::Error if the CPU lacks AVX-512F
+  };
+  static bool avx512_available();
+
   // For every point (tree order), the squared distances and tree-order ids of its k nearest points including
   // itself, as a max-heap: slot 0 holds the k-th (largest) distance, the others are in no particular order.
   // Output arrays have size() * k entries (when there are fewer than k points, the rest are inf / UINT32_MAX).
-  void all_knn(int k, std::vector<double>& dist2, std::vector<std::uint32_t>& ids) const;
+  void all_knn(int k, std::vector<double>& dist2, std::vector<std::uint32_t>& ids,
+               KnnKernel kernel = KnnKernel::automatic) const;
 
   // Distance from a point inside a node's box to the box's boundary: every point outside the box is at
   // least this far away, which lets a search that starts at the query's leaf stop climbing early.
@@ -68,7 +78,8 @@ class KdTree3 {
   }
 
  private:
-  std::int32_t build(std::uint32_t begin, std::uint32_t end, std::uint32_t leaf_size);
+  struct BuildPoint;  // a point during the build (kdtree.cpp)
+  std::int32_t build(BuildPoint* pts, std::uint32_t begin, std::uint32_t end, std::uint32_t leaf_size);
   std::vector<float> x_, y_, z_;
   std::vector<std::uint32_t> index_;
   std::vector<Node> nodes_;
@@ -107,6 +118,8 @@ void push_children_nearer_first(Stack& stack, const KdTree3::Node& nd, double d_
 }
 
 // The one distance formula every HDBSCAN stage (and its brute-force test) uses, so results agree bit for bit.
+// The sources that use it are compiled with -ffp-contract=off: a fused multiply-add (which GCC would emit inside
+// the AVX-512 kernel) rounds differently.
 inline double squared_distance(double ax, double ay, double az, double bx, double by, double bz) {
   const double dx = ax - bx, dy = ay - by, dz = az - bz;
   return dx * dx + dy * dy + dz * dz;
