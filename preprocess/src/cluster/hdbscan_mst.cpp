@@ -65,6 +65,10 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
       node_min_core[k] = std::min(node_min_core[nd.left], node_min_core[nd.right]);
     }
   }
+  std::vector<std::int32_t> leaf_of(N);  // per tree slot: its leaf
+  for (std::size_t k = 0; k < nodes.size(); ++k)
+    if (nodes[k].leaf())
+      for (std::uint32_t i = nodes[k].begin; i < nodes[k].end; ++i) leaf_of[i] = static_cast<std::int32_t>(k);
   UnionFind uf(N);
   std::vector<std::uint32_t> comp(N);
   std::vector<std::int64_t> node_comp(nodes.size());
@@ -128,26 +132,38 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
       if (lower[q] >= std::min(bc.w, cap)) return;  // every edge at q weighs at least core(q) and lower[q]
       ++res.boruvka_searches;
       const double qx = X[q], qy = Y[q], qz = Z[q];
-      stack.clear();
-      stack.push_back(0);
-      while (!stack.empty()) {
-        const std::int32_t id = stack.back();
-        stack.pop_back();
-        if (node_comp[id] == c) continue;
-        const auto& nd = nodes[id];
-        const double lb = std::max({lower[q], node_min_core[id], KdTree3::box_dist2(nd, qx, qy, qz)});
-        if (lb >= std::min(bc.w, cap)) continue;
-        if (nd.leaf()) {
-          for (std::uint32_t i = nd.begin; i < nd.end; ++i) {
-            if (comp[i] == c) continue;
-            const double w = std::max({core2[q], core2[i], squared_distance(qx, qy, qz, X[i], Y[i], Z[i])});
-            if (w < bc.w) bc = {w, q, i};
-          }
-          continue;
+      auto scan_leaf = [&](const KdTree3::Node& nd) {
+        for (std::uint32_t i = nd.begin; i < nd.end; ++i) {
+          if (comp[i] == c) continue;
+          const double w = std::max({core2[q], core2[i], squared_distance(qx, qy, qz, X[i], Y[i], Z[i])});
+          if (w < bc.w) bc = {w, q, i};
         }
-        const double dl = KdTree3::box_dist2(nodes[nd.left], qx, qy, qz);
-        const double dr = KdTree3::box_dist2(nodes[nd.right], qx, qy, qz);
-        push_children_nearer_first(stack, nd, dl, dr);
+      };
+      // Start at q's own leaf and climb, searching each sibling subtree; stop once the ball of the current
+      // bound around q lies inside the ancestor's box (nothing outside it can be lighter). Nearby edges are
+      // found first, so the bound shrinks before the far parts of the tree are looked at.
+      const std::int32_t leaf = leaf_of[q];
+      if (node_comp[leaf] != c) scan_leaf(nodes[leaf]);
+      for (std::int32_t from = leaf, up = nodes[leaf].parent; up >= 0; from = up, up = nodes[up].parent) {
+        const double in = KdTree3::inner_dist(nodes[from], qx, qy, qz);
+        if (in * in >= std::min(bc.w, cap)) break;
+        stack.clear();
+        stack.push_back(nodes[up].left == from ? nodes[up].right : nodes[up].left);
+        while (!stack.empty()) {
+          const std::int32_t id = stack.back();
+          stack.pop_back();
+          if (node_comp[id] == c) continue;
+          const auto& nd = nodes[id];
+          const double lb = std::max({lower[q], node_min_core[id], KdTree3::box_dist2(nd, qx, qy, qz)});
+          if (lb >= std::min(bc.w, cap)) continue;
+          if (nd.leaf()) {
+            scan_leaf(nd);
+            continue;
+          }
+          const double dl = KdTree3::box_dist2(nodes[nd.left], qx, qy, qz);
+          const double dr = KdTree3::box_dist2(nodes[nd.right], qx, qy, qz);
+          push_children_nearer_first(stack, nd, dl, dr);
+        }
       }
       lower[q] = std::max(lower[q], std::min(bc.w, cap));
     };
@@ -210,30 +226,46 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
         if (lower[q] < std::min(bc.w, cap)) active.push_back(q), leaf_lb = std::min(leaf_lb, lower[q]);
       if (active.empty()) continue;
       res.boruvka_searches += active.size();
-      stack.clear();
-      stack.push_back(0);
-      while (!stack.empty()) {
-        const std::int32_t id = stack.back();
-        stack.pop_back();
-        if (node_comp[id] == c) continue;
+      auto scan_leaf = [&](std::int32_t id) {
         const auto& nd = nodes[id];
-        const double lb = std::max({leaf_lb, node_min_core[id], KdTree3::box_box_dist2(nd, L)});
-        if (lb >= std::min(bc.w, cap)) continue;
-        if (nd.leaf()) {
-          for (std::uint32_t q : active) {
-            const double qx = X[q], qy = Y[q], qz = Z[q];
-            if (std::max({lower[q], node_min_core[id], KdTree3::box_dist2(nd, qx, qy, qz)}) >= std::min(bc.w, cap))
-              continue;
-            for (std::uint32_t i = nd.begin; i < nd.end; ++i) {
-              if (comp[i] == c) continue;
-              const double w = std::max({core2[q], core2[i], squared_distance(qx, qy, qz, X[i], Y[i], Z[i])});
-              if (w < bc.w) bc = {w, q, i};
-            }
+        for (std::uint32_t q : active) {
+          const double qx = X[q], qy = Y[q], qz = Z[q];
+          if (std::max({lower[q], node_min_core[id], KdTree3::box_dist2(nd, qx, qy, qz)}) >= std::min(bc.w, cap))
+            continue;
+          for (std::uint32_t i = nd.begin; i < nd.end; ++i) {
+            if (comp[i] == c) continue;
+            const double w = std::max({core2[q], core2[i], squared_distance(qx, qy, qz, X[i], Y[i], Z[i])});
+            if (w < bc.w) bc = {w, q, i};
           }
-          continue;
         }
-        const double dl = KdTree3::box_box_dist2(nodes[nd.left], L), dr = KdTree3::box_box_dist2(nodes[nd.right], L);
-        push_children_nearer_first(stack, nd, dl, dr);
+      };
+      // As for single points: climb from the leaf, searching sibling subtrees, until every active query's
+      // ball of the current bound lies inside the ancestor's box. (The leaf itself is all component c.)
+      for (std::int32_t from = li, up = L.parent; up >= 0; from = up, up = nodes[up].parent) {
+        const double B = std::min(bc.w, cap);
+        bool enclosed = true;
+        for (std::size_t a = 0; a < active.size() && enclosed; ++a) {
+          const std::uint32_t q = active[a];
+          const double in = KdTree3::inner_dist(nodes[from], X[q], Y[q], Z[q]);
+          enclosed = in * in >= B;
+        }
+        if (enclosed) break;
+        stack.clear();
+        stack.push_back(nodes[up].left == from ? nodes[up].right : nodes[up].left);
+        while (!stack.empty()) {
+          const std::int32_t id = stack.back();
+          stack.pop_back();
+          if (node_comp[id] == c) continue;
+          const auto& nd = nodes[id];
+          const double lb = std::max({leaf_lb, node_min_core[id], KdTree3::box_box_dist2(nd, L)});
+          if (lb >= std::min(bc.w, cap)) continue;
+          if (nd.leaf()) {
+            scan_leaf(id);
+            continue;
+          }
+          const double dl = KdTree3::box_box_dist2(nodes[nd.left], L), dr = KdTree3::box_box_dist2(nodes[nd.right], L);
+          push_children_nearer_first(stack, nd, dl, dr);
+        }
       }
       for (std::uint32_t q : active) lower[q] = std::max(lower[q], std::min(bc.w, cap));
     }
