@@ -6,6 +6,7 @@
 #endif
 
 #include <algorithm>
+#include <cstring>
 #include <limits>
 #include <memory>
 #include <numeric>
@@ -16,24 +17,74 @@
 
 namespace psa::preprocess {
 
-// A point during the build: its coordinates next to its input index, so that the median splits move 16-byte
-// records through contiguous memory instead of chasing an index permutation.
+// A point during the build: its coordinates next to its input index, so that the bounding boxes are computed
+// over contiguous memory.
 struct KdTree3::BuildPoint {
   float c[3];
   std::uint32_t index;
 };
 
+namespace {
+
+// The build's sort key along one axis: the coordinate's bits mapped to an unsigned integer that orders like
+// the float, above the input index. Keys are distinct, and equal coordinates order by input index.
+std::uint64_t split_key(float v, std::uint32_t index) {
+  v += 0.0f;  // -0 -> +0, so that the two zeros compare equal as floats do
+  std::uint32_t b;
+  std::memcpy(&b, &v, sizeof b);
+  b = (b & 0x80000000u) ? ~b : (b | 0x80000000u);
+  return (std::uint64_t{b} << 32) | index;
+}
+
+// Moves the k-th smallest of a[0, n) (distinct keys) to a[k], smaller ones before it and larger ones after.
+// Quickselect with a median-of-three pivot and a branch-free partition into `tmp` (each key is written to both
+// ends; the wrong copy is overwritten later), so that no load waits on the store before it. std::nth_element's
+// partition branches on every comparison, which mispredicts half the time on coordinates. After too many rounds
+// (a bad pivot sequence) it hands over to std::nth_element, so it stays O(n log n).
+void select_kth(std::uint64_t* a, std::uint64_t* tmp, std::size_t n, std::size_t k) {
+  std::size_t lo = 0, hi = n;
+  for (int rounds = 0; hi - lo > 24; ++rounds) {
+    if (rounds > 64) {
+      std::nth_element(a + lo, a + k, a + hi);
+      return;
+    }
+    const std::uint64_t x = a[lo], y = a[lo + (hi - lo) / 2], z = a[hi - 1];
+    const std::uint64_t pivot = std::max(std::min(x, y), std::min(std::max(x, y), z));
+    std::size_t l = lo, r = hi - 1;
+    for (std::size_t i = lo; i < hi; ++i) {
+      const std::uint64_t v = a[i];
+      const bool below = v < pivot;
+      tmp[l] = v;
+      tmp[r] = v;
+      l += below;
+      r -= !below;
+    }
+    std::memcpy(a + lo, tmp + lo, (hi - lo) * sizeof *a);
+    // [lo, l) < pivot <= [l, hi). The pivot is the median of three distinct keys, so both sides are non-empty.
+    if (k < l) {
+      hi = l;
+    } else {
+      lo = l;
+    }
+  }
+  std::sort(a + lo, a + hi);
+}
+
+}  // namespace
+
 KdTree3::KdTree3(const float* xyz, std::uint32_t n, std::uint32_t leaf_size) {
   std::vector<BuildPoint> pts(n);
   for (std::uint32_t i = 0; i < n; ++i) pts[i] = {{xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]}, i};
   nodes_.reserve(2 * (n / std::max<std::uint32_t>(leaf_size, 1) + 1));
-  if (n > 0) build(pts.data(), 0, n, std::max<std::uint32_t>(leaf_size, 1));
+  std::vector<std::uint64_t> keys(n), tmp(n);  // split keys and the selection's scratch
+  if (n > 0) build(pts.data(), keys.data(), tmp.data(), xyz, 0, n, std::max<std::uint32_t>(leaf_size, 1));
   // Tree order, as structure of arrays.
   x_.resize(n), y_.resize(n), z_.resize(n), index_.resize(n);
   for (std::uint32_t k = 0; k < n; ++k) x_[k] = pts[k].c[0], y_[k] = pts[k].c[1], z_[k] = pts[k].c[2], index_[k] = pts[k].index;
 }
 
-std::int32_t KdTree3::build(BuildPoint* pts, std::uint32_t begin, std::uint32_t end, std::uint32_t leaf_size) {
+std::int32_t KdTree3::build(BuildPoint* pts, std::uint64_t* keys, std::uint64_t* tmp, const float* xyz,
+                            std::uint32_t begin, std::uint32_t end, std::uint32_t leaf_size) {
   const auto id = static_cast<std::int32_t>(nodes_.size());
   nodes_.push_back({});
   Node nd;
@@ -44,17 +95,20 @@ std::int32_t KdTree3::build(BuildPoint* pts, std::uint32_t begin, std::uint32_t 
     for (int d = 0; d < 3; ++d) nd.lo[d] = std::min(nd.lo[d], pts[k].c[d]), nd.hi[d] = std::max(nd.hi[d], pts[k].c[d]);
   }
   if (end - begin > leaf_size) {
-    // Split the widest dimension at the median; nth_element keeps this O(n log n) overall. Equal coordinates
-    // are ordered by input index, so the tree does not depend on the standard library's nth_element.
+    // Split the widest dimension at the median (by coordinate, then input index); selection keeps this
+    // O(n log n) overall, and the split does not depend on the standard library.
     const float ext[3] = {nd.hi[0] - nd.lo[0], nd.hi[1] - nd.lo[1], nd.hi[2] - nd.lo[2]};
     const int dim = ext[0] >= ext[1] ? (ext[0] >= ext[2] ? 0 : 2) : (ext[1] >= ext[2] ? 1 : 2);
     if (ext[dim] > 0) {
       const std::uint32_t mid = (end - begin) / 2;
-      std::nth_element(pts + begin, pts + begin + mid, pts + end, [dim](const BuildPoint& a, const BuildPoint& b) {
-        return a.c[dim] < b.c[dim] || (a.c[dim] == b.c[dim] && a.index < b.index);
-      });
-      nd.left = build(pts, begin, begin + mid, leaf_size);
-      nd.right = build(pts, begin + mid, end, leaf_size);
+      for (std::uint32_t k = begin; k < end; ++k) keys[k] = split_key(pts[k].c[dim], pts[k].index);
+      select_kth(keys + begin, tmp + begin, end - begin, mid);
+      for (std::uint32_t k = begin; k < end; ++k) {
+        const auto i = static_cast<std::uint32_t>(keys[k]);
+        pts[k] = {{xyz[3 * std::size_t{i}], xyz[3 * std::size_t{i} + 1], xyz[3 * std::size_t{i} + 2]}, i};
+      }
+      nd.left = build(pts, keys, tmp, xyz, begin, begin + mid, leaf_size);
+      nd.right = build(pts, keys, tmp, xyz, begin + mid, end, leaf_size);
       nodes_[nd.left].parent = id;
       nodes_[nd.right].parent = id;
     }
