@@ -103,26 +103,34 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
       }
     }
     for (std::uint32_t q = 0; q < N; ++q) best[q] = Candidate{};
-    // Cheap first bounds from the k-nearest-neighbour lists (those edges weigh max(core a, core b)). A neighbour
-    // found in q's own component stays there for good, so it is dropped from q's list: later rounds only look
-    // at the few neighbours still outside.
+    // Cheap first bounds from the k-nearest-neighbour lists. A kNN edge (q, r) weighs max(core q, core r): its
+    // length is at most core q, the k-th distance. So q's best one is its open neighbour of smallest core
+    // distance. Neighbours found in q's own component stay there for good, so they are dropped from q's list
+    // (a branch-free compaction: which ones go is unpredictable) and later rounds only look at the few left.
     // Every edge at q weighs at least core(q): once the component's bound is there, q has nothing to offer
     // (its list is then cleaned in a later round).
     for (std::uint32_t q = 0; q < N; ++q) {
       Candidate& bc = best[comp[q]];
+      const double cq = core2[q];
+      if (!(bc.w > cq)) continue;
+      const std::uint32_t own = comp[q];
       std::uint32_t* ids = &knn_id[std::size_t{q} * K];
-      double* d2 = &knn_d2[std::size_t{q} * K];
-      for (std::uint32_t j = 0; j < open_neighbours[q] && bc.w > core2[q];) {
+      const std::uint32_t m = open_neighbours[q];
+      std::uint32_t kept = 0, best_r = 0;
+      double best_core = kInf;
+      for (std::uint32_t j = 0; j < m; ++j) {
         const std::uint32_t r = ids[j];
-        if (comp[r] == comp[q]) {
-          const std::uint32_t last = --open_neighbours[q];
-          ids[j] = ids[last], d2[j] = d2[last];
-          continue;
-        }
-        const double w = std::max({core2[q], core2[r], d2[j]});
-        if (w < bc.w) bc = {w, q, r};
-        ++j;
+        const bool open = comp[r] != own;
+        ids[kept] = r;
+        kept += open;
+        const double cr = open ? core2[r] : kInf;
+        const bool better = cr < best_core;
+        best_core = better ? cr : best_core;
+        best_r = better ? r : best_r;
       }
+      open_neighbours[q] = kept;
+      const double w = std::max(cq, best_core);
+      if (w < bc.w) bc = {w, q, best_r};
     }
     // Per-point search, used for leaves whose points belong to several components.
     // `cap` is +inf except in the approximate mode, where it is the query leaf's stale bound from earlier rounds.
