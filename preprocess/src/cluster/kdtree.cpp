@@ -100,7 +100,10 @@ std::int32_t KdTree3::build(BuildPoint* pts, std::uint64_t* keys, std::uint64_t*
     const float ext[3] = {nd.hi[0] - nd.lo[0], nd.hi[1] - nd.lo[1], nd.hi[2] - nd.lo[2]};
     const int dim = ext[0] >= ext[1] ? (ext[0] >= ext[2] ? 0 : 2) : (ext[1] >= ext[2] ? 1 : 2);
     if (ext[dim] > 0) {
-      const std::uint32_t mid = (end - begin) / 2;
+      // The median rounded down to a multiple of the leaf size (at least one leaf): leaves come out full, which
+      // is what the SIMD kNN kernel wants (16 queries per leaf fill its 16 lanes; plain medians give ~13).
+      const std::uint32_t count = end - begin;
+      const std::uint32_t mid = std::max(leaf_size, count / 2 / leaf_size * leaf_size);
       for (std::uint32_t k = begin; k < end; ++k) keys[k] = split_key(pts[k].c[dim], pts[k].index);
       select_kth(keys + begin, tmp + begin, end - begin, mid);
       for (std::uint32_t k = begin; k < end; ++k) {
