@@ -6,6 +6,7 @@
 #endif
 
 #include <algorithm>
+#include <cstddef>
 #include <cstring>
 #include <limits>
 #include <memory>
@@ -324,6 +325,25 @@ __attribute__((target("avx512f"))) inline void avx512_scan(Avx512Block& b, const
   }
 }
 
+// Squared distance between a node's box and the query box (lo, hi: x y z and one ignored lane), in float and
+// without branches. Within a relative 3e-7 of the exact value; prune_bound adds the margin for that.
+inline float box_box_dist2_float(const KdTree3::Node& nd, __m128 qlo, __m128 qhi) {
+  static_assert(offsetof(KdTree3::Node, hi) == offsetof(KdTree3::Node, lo) + 3 * sizeof(float));
+  const __m128 lo = _mm_loadu_ps(nd.lo), hi = _mm_loadu_ps(nd.hi);  // lane 3 holds the next field: masked below
+  const __m128 t = _mm_max_ps(_mm_max_ps(_mm_sub_ps(lo, qhi), _mm_sub_ps(qlo, hi)), _mm_setzero_ps());
+  const __m128 xyz = _mm_and_ps(t, _mm_castsi128_ps(_mm_set_epi32(0, -1, -1, -1)));
+  const __m128 sq = _mm_mul_ps(xyz, xyz);
+  alignas(16) float v[4];
+  _mm_store_ps(v, sq);
+  return (v[0] + v[1]) + v[2];
+}
+
+// The float pruning bound for box distances: a box whose float distance exceeds it is, despite float error,
+// further than R (which is itself above every lane's threshold), so none of its points could pass a threshold.
+inline float prune_bound(double R) { return static_cast<float>(R * (1 + 4e-6)); }
+
+constexpr std::size_t kStackCapacity = 128;  // as NodeStack: depth + 1 entries, depth <= ~34 for 2^32 points
+
 __attribute__((target("avx512f"))) void knn_leaf_avx512(const KdTree3& t, std::size_t li, std::uint32_t K,
                                                         KnnScratch& sc, Avx512Block& b, std::vector<double>& dist2,
                                                         std::vector<std::uint32_t>& ids) {
@@ -331,6 +351,8 @@ __attribute__((target("avx512f"))) void knn_leaf_avx512(const KdTree3& t, std::s
   const float *X = t.x().data(), *Y = t.y().data(), *Z = t.z().data();
   const KdTree3::Node& L = nodes[li];
   b.K = K, b.KE = K + kExtra;
+  std::int32_t stack_id[kStackCapacity];
+  float stack_d[kStackCapacity];
   const __m512 inf = _mm512_set1_ps(std::numeric_limits<float>::infinity());
   for (std::uint32_t c0 = L.begin; c0 < L.end; c0 += 16) {
     const std::uint32_t nq = std::min<std::uint32_t>(16, L.end - c0);
@@ -347,6 +369,8 @@ __attribute__((target("avx512f"))) void knn_leaf_avx512(const KdTree3& t, std::s
     auto bound = [&b]() __attribute__((target("avx512f"))) { return double(_mm512_reduce_max_ps(b.th)) * (1 + 1e-6); };
     avx512_scan(b, X, Y, Z, L.begin, L.end);
     double R = bound();
+    float Rf = prune_bound(R);
+    const __m128 Llo = _mm_loadu_ps(L.lo), Lhi = _mm_loadu_ps(L.hi);
     alignas(64) float th[16];
     auto from = static_cast<std::int32_t>(li);
     for (std::int32_t up = L.parent; up >= 0; from = up, up = nodes[up].parent) {
@@ -358,21 +382,33 @@ __attribute__((target("avx512f"))) void knn_leaf_avx512(const KdTree3& t, std::s
         enclosed = in * in >= double(th[a]) * (1 + 1e-6);
       }
       if (enclosed) break;
+      // Depth-first over the sibling subtree, nearer child first. Each stack entry carries its box distance,
+      // computed once when it is pushed and compared again when it is popped (R may have shrunk by then).
+      std::size_t depth = 0;
+      auto push = [&](std::int32_t id, float d) {
+        if (depth == kStackCapacity) throw std::length_error("KD-tree walk deeper than " + std::to_string(kStackCapacity));
+        stack_id[depth] = id, stack_d[depth] = d, ++depth;
+      };
       const std::int32_t sibling = nodes[up].left == from ? nodes[up].right : nodes[up].left;
-      sc.stack.clear();
-      sc.stack.push_back(sibling);
-      while (!sc.stack.empty()) {
-        const std::int32_t id = sc.stack.back();
-        sc.stack.pop_back();
+      push(sibling, box_box_dist2_float(nodes[sibling], Llo, Lhi));
+      while (depth > 0) {
+        --depth;
+        const std::int32_t id = stack_id[depth];
+        if (stack_d[depth] > Rf) continue;
         const KdTree3::Node& nd = nodes[id];
-        if (KdTree3::box_box_dist2(nd, L) > R) continue;
         if (nd.leaf()) {
           avx512_scan(b, X, Y, Z, nd.begin, nd.end);
           R = bound();
+          Rf = prune_bound(R);
           continue;
         }
-        const double dl = KdTree3::box_box_dist2(nodes[nd.left], L), dr = KdTree3::box_box_dist2(nodes[nd.right], L);
-        push_children_nearer_first(sc.stack, nd, dl, dr);
+        const float dl = box_box_dist2_float(nodes[nd.left], Llo, Lhi);
+        const float dr = box_box_dist2_float(nodes[nd.right], Llo, Lhi);
+        if (dl <= dr) {
+          push(nd.right, dr), push(nd.left, dl);
+        } else {
+          push(nd.left, dl), push(nd.right, dr);
+        }
       }
     }
     // Per query: exact double distances of the list entries within the threshold, the K smallest of them.
