@@ -325,22 +325,9 @@ __attribute__((target("avx512f"))) inline void avx512_scan(Avx512Block& b, const
   }
 }
 
-// Squared distance between a node's box and the query box (lo, hi: x y z and one ignored lane), in float and
-// without branches. Within a relative 3e-7 of the exact value; prune_bound adds the margin for that.
-inline float box_box_dist2_float(const KdTree3::Node& nd, __m128 qlo, __m128 qhi) {
-  static_assert(offsetof(KdTree3::Node, hi) == offsetof(KdTree3::Node, lo) + 3 * sizeof(float));
-  const __m128 lo = _mm_loadu_ps(nd.lo), hi = _mm_loadu_ps(nd.hi);  // lane 3 holds the next field: masked below
-  const __m128 t = _mm_max_ps(_mm_max_ps(_mm_sub_ps(lo, qhi), _mm_sub_ps(qlo, hi)), _mm_setzero_ps());
-  const __m128 xyz = _mm_and_ps(t, _mm_castsi128_ps(_mm_set_epi32(0, -1, -1, -1)));
-  const __m128 sq = _mm_mul_ps(xyz, xyz);
-  alignas(16) float v[4];
-  _mm_store_ps(v, sq);
-  return (v[0] + v[1]) + v[2];
-}
-
 // The float pruning bound for box distances: a box whose float distance exceeds it is, despite float error,
 // further than R (which is itself above every lane's threshold), so none of its points could pass a threshold.
-inline float prune_bound(double R) { return static_cast<float>(R * (1 + 4e-6)); }
+inline float prune_bound(double R) { return static_cast<float>(R * KdTree3::kFloatPruneMargin); }
 
 constexpr std::size_t kStackCapacity = 128;  // as NodeStack: depth + 1 entries, depth <= ~34 for 2^32 points
 
@@ -370,7 +357,8 @@ __attribute__((target("avx512f"))) void knn_leaf_avx512(const KdTree3& t, std::s
     avx512_scan(b, X, Y, Z, L.begin, L.end);
     double R = bound();
     float Rf = prune_bound(R);
-    const __m128 Llo = _mm_loadu_ps(L.lo), Lhi = _mm_loadu_ps(L.hi);
+    const KdTree3::FloatBox Lbox = KdTree3::float_box(L);
+
     alignas(64) float th[16];
     auto from = static_cast<std::int32_t>(li);
     for (std::int32_t up = L.parent; up >= 0; from = up, up = nodes[up].parent) {
@@ -390,7 +378,7 @@ __attribute__((target("avx512f"))) void knn_leaf_avx512(const KdTree3& t, std::s
         stack_id[depth] = id, stack_d[depth] = d, ++depth;
       };
       const std::int32_t sibling = nodes[up].left == from ? nodes[up].right : nodes[up].left;
-      push(sibling, box_box_dist2_float(nodes[sibling], Llo, Lhi));
+      push(sibling, KdTree3::box_dist2_float(nodes[sibling], Lbox));
       while (depth > 0) {
         --depth;
         const std::int32_t id = stack_id[depth];
@@ -402,8 +390,8 @@ __attribute__((target("avx512f"))) void knn_leaf_avx512(const KdTree3& t, std::s
           Rf = prune_bound(R);
           continue;
         }
-        const float dl = box_box_dist2_float(nodes[nd.left], Llo, Lhi);
-        const float dr = box_box_dist2_float(nodes[nd.right], Llo, Lhi);
+        const float dl = KdTree3::box_dist2_float(nodes[nd.left], Lbox);
+        const float dr = KdTree3::box_dist2_float(nodes[nd.right], Lbox);
         if (dl <= dr) {
           push(nd.right, dr), push(nd.left, dl);
         } else {

@@ -3,10 +3,15 @@
 // neighbours of every point, nearest point of another component). Points are copied once into tree order
 // (structure of arrays) so that leaves are contiguous in memory.
 #include <algorithm>
+#include <cstddef>
 #include <cstdint>
 #include <stdexcept>
 #include <string>
 #include <vector>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 namespace psa::preprocess {
 
@@ -64,6 +69,40 @@ class KdTree3 {
     }
     return d;
   }
+
+  // A query box for box_dist2_float: x y z and a fourth lane, which is ignored.
+  struct FloatBox {
+    alignas(16) float lo[4] = {0, 0, 0, 0};
+    alignas(16) float hi[4] = {0, 0, 0, 0};
+  };
+  static FloatBox float_box(const Node& nd) { return {{nd.lo[0], nd.lo[1], nd.lo[2], 0}, {nd.hi[0], nd.hi[1], nd.hi[2], 0}}; }
+  static FloatBox float_box(float x, float y, float z) { return {{x, y, z, 0}, {x, y, z, 0}}; }
+
+  // Squared distance between a node's box and a query box (a point: lo = hi), in float and without branches.
+  // It is within a relative 3e-7 of the exact value (five roundings of 2^-24), so a search that prunes with it
+  // must widen its bound by kFloatPruneMargin.
+  static float box_dist2_float(const Node& nd, const FloatBox& q) {
+#if defined(__SSE2__)
+    static_assert(offsetof(Node, hi) == offsetof(Node, lo) + 3 * sizeof(float), "Node keeps lo and hi adjacent");
+    // Unaligned 4-float loads of lo and hi; their fourth lanes (hi[0], begin) are zeroed by the mask.
+    const __m128 lo = _mm_loadu_ps(nd.lo), hi = _mm_loadu_ps(nd.hi);
+    const __m128 t = _mm_max_ps(_mm_max_ps(_mm_sub_ps(lo, _mm_load_ps(q.hi)), _mm_sub_ps(_mm_load_ps(q.lo), hi)),
+                                _mm_setzero_ps());
+    const __m128 xyz = _mm_and_ps(t, _mm_castsi128_ps(_mm_set_epi32(0, -1, -1, -1)));
+    const __m128 sq = _mm_mul_ps(xyz, xyz);
+    alignas(16) float v[4];
+    _mm_store_ps(v, sq);
+    return (v[0] + v[1]) + v[2];
+#else
+    float d = 0;
+    for (int k = 0; k < 3; ++k) {
+      const float t = std::max(std::max(nd.lo[k] - q.hi[k], q.lo[k] - nd.hi[k]), 0.0f);
+      d += t * t;
+    }
+    return d;
+#endif
+  }
+  static constexpr double kFloatPruneMargin = 1 + 4e-6;
 
   // Squared distance from a point to a node's box.
   static double box_dist2(const Node& nd, double px, double py, double pz) {
