@@ -79,7 +79,13 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
   std::vector<double> lower(core2);
   std::vector<std::uint32_t> open_neighbours(N, static_cast<std::uint32_t>(K));  // per point: kNN entries still
                                                                                 // outside its component (first)
-  NodeStack stack, probe, query_stack;
+  NodeStack probe, query_stack;
+  DistanceNodeStack fstack;
+  // A float box distance above this is certainly at least B (its float error is far inside the margin). Below
+  // 1e-30 m^2 float underflow could exceed the margin, so there the float test never prunes.
+  auto float_bound = [](double B) {
+    return B < 1e-30 ? std::numeric_limits<float>::infinity() : static_cast<float>(B * KdTree3::kFloatPruneMargin);
+  };
   std::vector<double> node_min_lower(nodes.size());  // per node: smallest lower[] of its points
   const bool approximate = params.approximate_mst;
   std::vector<double> stale_bound(nodes.size(), kInf);  // approximate mode only: per leaf, bound from past rounds
@@ -152,25 +158,28 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
       // found first, so the bound shrinks before the far parts of the tree are looked at.
       const std::int32_t leaf = leaf_of[q];
       if (node_comp[leaf] != c) scan_leaf(nodes[leaf]);
+      const KdTree3::FloatBox qbox = KdTree3::float_box(X[q], Y[q], Z[q]);
       for (std::int32_t from = leaf, up = nodes[leaf].parent; up >= 0; from = up, up = nodes[up].parent) {
         const double in = KdTree3::inner_dist(nodes[from], qx, qy, qz);
         if (in * in >= std::min(bc.w, cap)) break;
-        stack.clear();
-        stack.push_back(nodes[up].left == from ? nodes[up].right : nodes[up].left);
-        while (!stack.empty()) {
-          const std::int32_t id = stack.back();
-          stack.pop_back();
+        const std::int32_t sibling = nodes[up].left == from ? nodes[up].right : nodes[up].left;
+        fstack.clear();
+        fstack.push_back(sibling, KdTree3::box_dist2_float(nodes[sibling], qbox));
+        while (!fstack.empty()) {
+          const std::int32_t id = fstack.top_node();
+          const float box = fstack.top_distance();
+          fstack.pop_back();
           if (node_comp[id] == c) continue;
+          // Float box distances are pruned against the bound widened by their error margin.
+          const double B = std::min(bc.w, cap);
+          if (std::max(lower[q], node_min_core[id]) >= B || box > float_bound(B)) continue;
           const auto& nd = nodes[id];
-          const double lb = std::max({lower[q], node_min_core[id], KdTree3::box_dist2(nd, qx, qy, qz)});
-          if (lb >= std::min(bc.w, cap)) continue;
           if (nd.leaf()) {
             scan_leaf(nd);
             continue;
           }
-          const double dl = KdTree3::box_dist2(nodes[nd.left], qx, qy, qz);
-          const double dr = KdTree3::box_dist2(nodes[nd.right], qx, qy, qz);
-          push_children_nearer_first(stack, nd, dl, dr);
+          fstack.push_children_nearer_first(nd, KdTree3::box_dist2_float(nodes[nd.left], qbox),
+                                            KdTree3::box_dist2_float(nodes[nd.right], qbox));
         }
       }
       lower[q] = std::max(lower[q], std::min(bc.w, cap));
@@ -249,6 +258,7 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
       };
       // As for single points: climb from the leaf, searching sibling subtrees, until every active query's
       // ball of the current bound lies inside the ancestor's box. (The leaf itself is all component c.)
+      const KdTree3::FloatBox Lbox = KdTree3::float_box(L);
       for (std::int32_t from = li, up = L.parent; up >= 0; from = up, up = nodes[up].parent) {
         const double B = std::min(bc.w, cap);
         bool enclosed = true;
@@ -258,21 +268,23 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
           enclosed = in * in >= B;
         }
         if (enclosed) break;
-        stack.clear();
-        stack.push_back(nodes[up].left == from ? nodes[up].right : nodes[up].left);
-        while (!stack.empty()) {
-          const std::int32_t id = stack.back();
-          stack.pop_back();
+        const std::int32_t sibling = nodes[up].left == from ? nodes[up].right : nodes[up].left;
+        fstack.clear();
+        fstack.push_back(sibling, KdTree3::box_dist2_float(nodes[sibling], Lbox));
+        while (!fstack.empty()) {
+          const std::int32_t id = fstack.top_node();
+          const float box = fstack.top_distance();
+          fstack.pop_back();
           if (node_comp[id] == c) continue;
+          const double Bn = std::min(bc.w, cap);
+          if (std::max(leaf_lb, node_min_core[id]) >= Bn || box > float_bound(Bn)) continue;
           const auto& nd = nodes[id];
-          const double lb = std::max({leaf_lb, node_min_core[id], KdTree3::box_box_dist2(nd, L)});
-          if (lb >= std::min(bc.w, cap)) continue;
           if (nd.leaf()) {
             scan_leaf(id);
             continue;
           }
-          const double dl = KdTree3::box_box_dist2(nodes[nd.left], L), dr = KdTree3::box_box_dist2(nodes[nd.right], L);
-          push_children_nearer_first(stack, nd, dl, dr);
+          fstack.push_children_nearer_first(nd, KdTree3::box_dist2_float(nodes[nd.left], Lbox),
+                                            KdTree3::box_dist2_float(nodes[nd.right], Lbox));
         }
       }
       for (std::uint32_t q : active) lower[q] = std::max(lower[q], std::min(bc.w, cap));

@@ -329,8 +329,6 @@ __attribute__((target("avx512f"))) inline void avx512_scan(Avx512Block& b, const
 // further than R (which is itself above every lane's threshold), so none of its points could pass a threshold.
 inline float prune_bound(double R) { return static_cast<float>(R * KdTree3::kFloatPruneMargin); }
 
-constexpr std::size_t kStackCapacity = 128;  // as NodeStack: depth + 1 entries, depth <= ~34 for 2^32 points
-
 __attribute__((target("avx512f"))) void knn_leaf_avx512(const KdTree3& t, std::size_t li, std::uint32_t K,
                                                         KnnScratch& sc, Avx512Block& b, std::vector<double>& dist2,
                                                         std::vector<std::uint32_t>& ids) {
@@ -338,8 +336,7 @@ __attribute__((target("avx512f"))) void knn_leaf_avx512(const KdTree3& t, std::s
   const float *X = t.x().data(), *Y = t.y().data(), *Z = t.z().data();
   const KdTree3::Node& L = nodes[li];
   b.K = K, b.KE = K + kExtra;
-  std::int32_t stack_id[kStackCapacity];
-  float stack_d[kStackCapacity];
+  DistanceNodeStack stack;
   const __m512 inf = _mm512_set1_ps(std::numeric_limits<float>::infinity());
   for (std::uint32_t c0 = L.begin; c0 < L.end; c0 += 16) {
     const std::uint32_t nq = std::min<std::uint32_t>(16, L.end - c0);
@@ -370,19 +367,15 @@ __attribute__((target("avx512f"))) void knn_leaf_avx512(const KdTree3& t, std::s
         enclosed = in * in >= double(th[a]) * (1 + 1e-6);
       }
       if (enclosed) break;
-      // Depth-first over the sibling subtree, nearer child first. Each stack entry carries its box distance,
-      // computed once when it is pushed and compared again when it is popped (R may have shrunk by then).
-      std::size_t depth = 0;
-      auto push = [&](std::int32_t id, float d) {
-        if (depth == kStackCapacity) throw std::length_error("KD-tree walk deeper than " + std::to_string(kStackCapacity));
-        stack_id[depth] = id, stack_d[depth] = d, ++depth;
-      };
+      // Depth-first over the sibling subtree, nearer child first.
       const std::int32_t sibling = nodes[up].left == from ? nodes[up].right : nodes[up].left;
-      push(sibling, KdTree3::box_dist2_float(nodes[sibling], Lbox));
-      while (depth > 0) {
-        --depth;
-        const std::int32_t id = stack_id[depth];
-        if (stack_d[depth] > Rf) continue;
+      stack.clear();
+      stack.push_back(sibling, KdTree3::box_dist2_float(nodes[sibling], Lbox));
+      while (!stack.empty()) {
+        const std::int32_t id = stack.top_node();
+        const float d = stack.top_distance();
+        stack.pop_back();
+        if (d > Rf) continue;
         const KdTree3::Node& nd = nodes[id];
         if (nd.leaf()) {
           avx512_scan(b, X, Y, Z, nd.begin, nd.end);
@@ -390,13 +383,8 @@ __attribute__((target("avx512f"))) void knn_leaf_avx512(const KdTree3& t, std::s
           Rf = prune_bound(R);
           continue;
         }
-        const float dl = KdTree3::box_dist2_float(nodes[nd.left], Lbox);
-        const float dr = KdTree3::box_dist2_float(nodes[nd.right], Lbox);
-        if (dl <= dr) {
-          push(nd.right, dr), push(nd.left, dl);
-        } else {
-          push(nd.left, dl), push(nd.right, dr);
-        }
+        stack.push_children_nearer_first(nd, KdTree3::box_dist2_float(nodes[nd.left], Lbox),
+                                         KdTree3::box_dist2_float(nodes[nd.right], Lbox));
       }
     }
     // Per query: exact double distances of the list entries within the threshold, the K smallest of them.

@@ -145,6 +145,35 @@ class NodeStack {
   std::size_t size_ = 0;
 };
 
+// The same walk where each entry carries its node's (float) box distance, computed once at the push and tested
+// again at the pop, when the search bound may have shrunk.
+class DistanceNodeStack {
+ public:
+  void clear() { size_ = 0; }
+  bool empty() const { return size_ == 0; }
+  std::int32_t top_node() const { return nodes_[size_ - 1]; }
+  float top_distance() const { return dist_[size_ - 1]; }
+  void pop_back() { --size_; }
+  void push_back(std::int32_t node, float dist) {
+    if (size_ == kCapacity) throw std::length_error("KD-tree walk deeper than " + std::to_string(kCapacity));
+    nodes_[size_] = node, dist_[size_] = dist, ++size_;
+  }
+  // Pushes a node's children so that the nearer one pops first.
+  void push_children_nearer_first(const KdTree3::Node& nd, float d_left, float d_right) {
+    if (d_left <= d_right) {
+      push_back(nd.right, d_right), push_back(nd.left, d_left);
+    } else {
+      push_back(nd.left, d_left), push_back(nd.right, d_right);
+    }
+  }
+
+ private:
+  static constexpr std::size_t kCapacity = 128;
+  std::int32_t nodes_[kCapacity];
+  float dist_[kCapacity];
+  std::size_t size_ = 0;
+};
+
 // Depth-first traversal helper: pushes a node's children so that the nearer one (smaller bound) pops first.
 template <class Stack>
 void push_children_nearer_first(Stack& stack, const KdTree3::Node& nd, double d_left, double d_right) {
