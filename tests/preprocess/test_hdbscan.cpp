@@ -53,6 +53,9 @@ TEST(Hdbscan, MatchesBruteForceOnRandomSetsWithTies) {
     const auto fast = psa::preprocess::hdbscan(xyz.data(), n, p);
     const auto ref = bf::hdbscan(xyz, p);
     ASSERT_EQ(fast.mst.size(), n - 1);
+    ASSERT_TRUE(std::is_sorted(fast.mst.begin(), fast.mst.end(), [](const auto& l, const auto& r) {
+      return l.weight < r.weight || (l.weight == r.weight && (l.a < r.a || (l.a == r.a && l.b < r.b)));
+    })) << "seed " << seed << ": edges not in (weight, a, b) order";
     std::vector<double> w;
     for (const auto& e : fast.mst) w.push_back(e.weight);
     ASSERT_EQ(w, ref.mst_weights) << "seed " << seed << ": spanning tree weights differ (not minimal)";
