@@ -124,6 +124,12 @@ TEST(KdTree3, AllKnnMatchesSortingForEveryLeafSizeAndK) {
         std::vector<std::uint32_t> ids;
         tree.all_knn(k, d2, ids, kernel);
         ASSERT_EQ(d2.size(), std::size_t{n} * k);
+        std::vector<double> kth;  // the lean variant: the same ids, and slot 0's distance only
+        std::vector<std::uint32_t> ids_lean;
+        tree.all_knn_ids(k, kth, ids_lean, kernel);
+        ASSERT_EQ(ids_lean, ids);
+        ASSERT_EQ(kth.size(), std::size_t{n});
+        for (std::uint32_t q = 0; q < n; ++q) ASSERT_EQ(kth[q], d2[std::size_t{q} * k]);
         for (std::uint32_t q = 0; q < n; ++q) {
           std::vector<double> all;
           for (std::uint32_t r = 0; r < n; ++r)

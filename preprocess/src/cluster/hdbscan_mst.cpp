@@ -80,12 +80,9 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
   auto t0 = Clock::now();
   KdTree3 tree(xyz, N, static_cast<std::uint32_t>(params.leaf_size));
   const int K = static_cast<int>(std::min<std::size_t>(params.effective_min_samples() + 1, n));
-  std::vector<double> knn_d2;
+  std::vector<double> core2;  // squared core distance per tree slot
   std::vector<std::uint32_t> knn_id;
-  tree.all_knn(K, knn_d2, knn_id,
-               params.simd_knn ? KdTree3::KnnKernel::automatic : KdTree3::KnnKernel::portable);
-  std::vector<double> core2(N);  // squared core distance per tree slot
-  for (std::uint32_t q = 0; q < N; ++q) core2[q] = knn_d2[std::size_t{q} * K];  // heap root = k-th distance
+  tree.all_knn_ids(K, core2, knn_id, params.simd_knn ? KdTree3::KnnKernel::automatic : KdTree3::KnnKernel::portable);
   res.ms_knn = ms_since(t0);
 
   // 2. Boruvka on the complete mutual-reachability graph.

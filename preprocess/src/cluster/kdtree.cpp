@@ -125,6 +125,23 @@ std::int32_t KdTree3::build(BuildPoint* pts, std::uint64_t* keys, std::uint64_t*
 
 namespace {
 
+// Where all_knn's results go: per tree slot q, ids[q * K .. q * K + K) and either all K squared distances
+// (all_d2, same layout) or only the k-th (kth_d2[q]); the other pointer is null.
+struct KnnOutput {
+  double* all_d2 = nullptr;
+  double* kth_d2 = nullptr;
+  std::uint32_t* ids = nullptr;
+  std::uint32_t K = 0;
+  // Stores query q's K results, given in max-heap order (slot 0 the k-th distance).
+  void store(std::uint32_t q, const double* d2, const std::uint32_t* id) const {
+    const std::size_t o = std::size_t{q} * K;
+    for (std::uint32_t r = 0; r < K; ++r) ids[o + r] = id[r];
+    if (all_d2)
+      for (std::uint32_t r = 0; r < K; ++r) all_d2[o + r] = d2[r];
+    if (kth_d2) kth_d2[q] = d2[0];
+  }
+};
+
 // Buffers reused across leaves, so that the search allocates nothing per leaf.
 struct KnnScratch {
   NodeStack stack;
@@ -330,8 +347,7 @@ __attribute__((target("avx512f"))) inline void avx512_scan(Avx512Block& b, const
 inline float prune_bound(double R) { return static_cast<float>(R * KdTree3::kFloatPruneMargin); }
 
 __attribute__((target("avx512f"))) void knn_leaf_avx512(const KdTree3& t, std::size_t li, std::uint32_t K,
-                                                        KnnScratch& sc, Avx512Block& b, std::vector<double>& dist2,
-                                                        std::vector<std::uint32_t>& ids) {
+                                                        KnnScratch& sc, Avx512Block& b, const KnnOutput& out) {
   const auto& nodes = t.nodes();
   const float *X = t.x().data(), *Y = t.y().data(), *Z = t.z().data();
   const KdTree3::Node& L = nodes[li];
@@ -392,13 +408,12 @@ __attribute__((target("avx512f"))) void knn_leaf_avx512(const KdTree3& t, std::s
     alignas(64) std::uint32_t sid[kMaxList][16];
     for (std::uint32_t i = 0; i < b.KE; ++i) _mm512_store_ps(sv[i], b.s[i]), _mm512_store_si512(sid[i], b.si[i]);
     _mm512_store_ps(th, b.th);
-    sc.out_d.resize(std::size_t{nq} * K), sc.out_i.resize(std::size_t{nq} * K);
+    sc.out_d.resize(K), sc.out_i.resize(K);
     for (std::uint32_t a = 0; a < nq; ++a) {
-      double* od = &sc.out_d[std::size_t{a} * K];
-      std::uint32_t* oi = &sc.out_i[std::size_t{a} * K];
       const float tf = th[a];
       if (!(sv[b.KE - 1][a] > tf)) {  // the list may have dropped a point within the threshold
-        knn_block_portable(t, li, c0 + a, 1, K, sc, od, oi);
+        knn_block_portable(t, li, c0 + a, 1, K, sc, sc.out_d.data(), sc.out_i.data());
+        out.store(c0 + a, sc.out_d.data(), sc.out_i.data());
         continue;
       }
       double cd[kMaxList];
@@ -411,10 +426,9 @@ __attribute__((target("avx512f"))) void knn_leaf_avx512(const KdTree3& t, std::s
         while (p > 0 && cd[p - 1] > d) cd[p] = cd[p - 1], ci[p] = ci[p - 1], --p;
         cd[p] = d, ci[p] = j;
       }
-      for (std::uint32_t r = 0; r < K; ++r) od[r] = cd[K - 1 - r], oi[r] = ci[K - 1 - r];  // descending: a max-heap
+      std::reverse(cd, cd + K), std::reverse(ci, ci + K);  // descending: a max-heap
+      out.store(c0 + a, cd, ci);
     }
-    dist2.insert(dist2.end(), sc.out_d.begin(), sc.out_d.end());
-    ids.insert(ids.end(), sc.out_i.begin(), sc.out_i.end());
   }
 }
 #pragma GCC diagnostic pop
@@ -430,41 +444,54 @@ bool KdTree3::avx512_available() {
 #endif
 }
 
-void KdTree3::all_knn(int k, std::vector<double>& dist2, std::vector<std::uint32_t>& ids, KnnKernel kernel) const {
-  const std::uint32_t n = size();
-  const auto K = static_cast<std::uint32_t>(std::max(k, 1));
-  if (kernel == KnnKernel::avx512 && !avx512_available())
+namespace {
+
+void knn_all_leaves(const KdTree3& t, KdTree3::KnnKernel kernel, const KnnOutput& out) {
+  const std::uint32_t n = t.size(), K = out.K;
+  if (kernel == KdTree3::KnnKernel::avx512 && !KdTree3::avx512_available())
     throw Error("the AVX-512 kNN kernel was requested but this CPU (or build) has no AVX-512F");
-  // Leaves in node-id order cover tree slots 0..n-1 left to right, so each leaf's results are appended: no
-  // fill of the whole output first (13 MB for 52k points and k = 21).
-  dist2.clear(), ids.clear();
-  dist2.reserve(std::size_t{n} * K), ids.reserve(std::size_t{n} * K);
   if (n == 0) return;
   KnnScratch sc;
 #ifdef PSA_HAVE_AVX512_KERNEL
   // The lists need K + kExtra slots, and every query needs K real points (fewer points than K: portable).
-  const bool simd = kernel != KnnKernel::portable && avx512_available() && K + kExtra <= kMaxList && n >= K;
+  const bool simd =
+      kernel != KdTree3::KnnKernel::portable && KdTree3::avx512_available() && K + kExtra <= kMaxList && n >= K;
   std::unique_ptr<Avx512Block> block;
   if (simd) block = std::make_unique<Avx512Block>();
 #else
   const bool simd = false;
 #endif
-  for (std::size_t li = 0; li < nodes_.size(); ++li) {
-    const Node& L = nodes_[li];
+  const auto& nodes = t.nodes();
+  for (std::size_t li = 0; li < nodes.size(); ++li) {
+    const KdTree3::Node& L = nodes[li];
     if (!L.leaf()) continue;
-    if (dist2.size() != std::size_t{L.begin} * K) throw std::logic_error("KD-tree leaves are not in slot order");
 #ifdef PSA_HAVE_AVX512_KERNEL
     if (simd) {
-      knn_leaf_avx512(*this, li, K, sc, *block, dist2, ids);
+      knn_leaf_avx512(t, li, K, sc, *block, out);
       continue;
     }
 #endif
     const std::uint32_t nq = L.end - L.begin;
     sc.out_d.resize(std::size_t{nq} * K), sc.out_i.resize(std::size_t{nq} * K);
-    knn_block_portable(*this, li, L.begin, nq, K, sc, sc.out_d.data(), sc.out_i.data());
-    dist2.insert(dist2.end(), sc.out_d.begin(), sc.out_d.end());
-    ids.insert(ids.end(), sc.out_i.begin(), sc.out_i.end());
+    knn_block_portable(t, li, L.begin, nq, K, sc, sc.out_d.data(), sc.out_i.data());
+    for (std::uint32_t a = 0; a < nq; ++a)
+      out.store(L.begin + a, &sc.out_d[std::size_t{a} * K], &sc.out_i[std::size_t{a} * K]);
   }
+}
+
+}  // namespace
+
+void KdTree3::all_knn(int k, std::vector<double>& dist2, std::vector<std::uint32_t>& ids, KnnKernel kernel) const {
+  const auto K = static_cast<std::uint32_t>(std::max(k, 1));
+  dist2.resize(std::size_t{size()} * K), ids.resize(std::size_t{size()} * K);
+  knn_all_leaves(*this, kernel, {dist2.data(), nullptr, ids.data(), K});
+}
+
+void KdTree3::all_knn_ids(int k, std::vector<double>& kth_dist2, std::vector<std::uint32_t>& ids,
+                          KnnKernel kernel) const {
+  const auto K = static_cast<std::uint32_t>(std::max(k, 1));
+  kth_dist2.resize(size()), ids.resize(std::size_t{size()} * K);
+  knn_all_leaves(*this, kernel, {nullptr, kth_dist2.data(), ids.data(), K});
 }
 
 }  // namespace psa::preprocess

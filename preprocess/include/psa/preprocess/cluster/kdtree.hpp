@@ -50,6 +50,10 @@ class KdTree3 {
   // Output arrays have size() * k entries (when there are fewer than k points, the rest are inf / UINT32_MAX).
   void all_knn(int k, std::vector<double>& dist2, std::vector<std::uint32_t>& ids,
                KnnKernel kernel = KnnKernel::automatic) const;
+  // The same search with only the k-th squared distance per point (kth_dist2: size() entries) besides the ids
+  // (same layout and order as all_knn's): what HDBSCAN needs, at a third of the output.
+  void all_knn_ids(int k, std::vector<double>& kth_dist2, std::vector<std::uint32_t>& ids,
+                   KnnKernel kernel = KnnKernel::automatic) const;
 
   // Distance from a point inside a node's box to the box's boundary: every point outside the box is at
   // least this far away, which lets a search that starts at the query's leaf stop climbing early.
