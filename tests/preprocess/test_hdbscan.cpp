@@ -49,7 +49,7 @@ TEST(Hdbscan, MatchesBruteForceOnRandomSetsWithTies) {
     p.cluster_selection_epsilon = (seed % 4) * 0.15;
     p.cluster_selection_method = (seed % 5 == 0) ? "leaf" : "eom";
     p.allow_single_cluster = seed % 6 == 0;
-    p.simd_knn = seed % 2 == 0;  // both kNN kernels (the SIMD one where the CPU has it)
+    p.simd = seed % 2 == 0;  // both code paths (the SIMD one where the CPU has it)
     const auto fast = psa::preprocess::hdbscan(xyz.data(), n, p);
     const auto ref = bf::hdbscan(xyz, p);
     ASSERT_EQ(fast.mst.size(), n - 1);

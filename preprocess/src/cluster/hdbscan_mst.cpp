@@ -11,6 +11,10 @@
 #include "psa/preprocess/cluster/kdtree.hpp"
 #include "psa/preprocess/cluster/union_find.hpp"
 
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#endif
+
 namespace psa::preprocess {
 namespace {
 
@@ -61,6 +65,59 @@ void sort_edges(std::vector<MstEdge>& edges) {
   }
 }
 
+#if defined(__x86_64__) && defined(__GNUC__)
+#define PSA_HAVE_AVX512_MST 1
+// The queries of one leaf-block search, one per SIMD lane.
+struct MstLanes {
+  alignas(64) float x[16], y[16], z[16], core[16];  // float coordinates and squared core distances
+  std::uint32_t slot[16];                           // tree slots
+  std::uint32_t count = 0;
+  std::uint32_t component = 0;
+};
+
+// A float weight above this is certainly >= w (float error ~3e-7 relative, far inside the margin); inf where
+// float underflow or overflow could matter, so that nothing is filtered there.
+inline float weight_filter(double w) {
+  return (w < 1e-30 || !(w < 1e38)) ? std::numeric_limits<float>::infinity()
+                                    : static_cast<float>(w * KdTree3::kFloatPruneMargin);
+}
+
+// GCC 12's intrinsics start from _mm512_undefined_ps(), which -Wmaybe-uninitialized reports (a false positive).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+// For every point i of [begin, end) outside the lanes' component: the mutual-reachability weights to all lanes
+// at once in float, and the exact double weight only for lanes that could beat the component's best edge.
+__attribute__((target("avx512f"))) void mst_scan_leaf_avx512(const MstLanes& q, const float* X, const float* Y,
+                                                             const float* Z, const float* core2f,
+                                                             const double* core2, const std::uint32_t* comp,
+                                                             std::uint32_t begin, std::uint32_t end,
+                                                             Candidate& bc) {
+  const __m512 qx = _mm512_load_ps(q.x), qy = _mm512_load_ps(q.y), qz = _mm512_load_ps(q.z);
+  const __m512 qc = _mm512_load_ps(q.core);
+  const auto valid = static_cast<__mmask16>((1u << q.count) - 1u);
+  __m512 filter = _mm512_set1_ps(weight_filter(bc.w));
+  for (std::uint32_t i = begin; i < end; ++i) {
+    if (comp[i] == q.component) continue;
+    const __m512 dx = _mm512_sub_ps(qx, _mm512_set1_ps(X[i]));
+    const __m512 dy = _mm512_sub_ps(qy, _mm512_set1_ps(Y[i]));
+    const __m512 dz = _mm512_sub_ps(qz, _mm512_set1_ps(Z[i]));
+    const __m512 d = _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(dx, dx), _mm512_mul_ps(dy, dy)), _mm512_mul_ps(dz, dz));
+    const __m512 w = _mm512_max_ps(_mm512_max_ps(d, qc), _mm512_set1_ps(core2f[i]));
+    auto m = static_cast<unsigned>(_mm512_cmp_ps_mask(w, filter, _CMP_LE_OQ) & valid);
+    while (m) {
+      const std::uint32_t s = q.slot[__builtin_ctz(m)];
+      m &= m - 1;
+      const double wd = std::max({core2[s], core2[i], squared_distance(X[s], Y[s], Z[s], X[i], Y[i], Z[i])});
+      if (wd < bc.w) {
+        bc = {wd, s, i};
+        filter = _mm512_set1_ps(weight_filter(bc.w));
+      }
+    }
+  }
+}
+#pragma GCC diagnostic pop
+#endif
+
 }  // namespace
 
 HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& params) {
@@ -82,7 +139,7 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
   const int K = static_cast<int>(std::min<std::size_t>(params.effective_min_samples() + 1, n));
   std::vector<double> core2;  // squared core distance per tree slot
   std::vector<std::uint32_t> knn_id;
-  tree.all_knn_ids(K, core2, knn_id, params.simd_knn ? KdTree3::KnnKernel::automatic : KdTree3::KnnKernel::portable);
+  tree.all_knn_ids(K, core2, knn_id, params.simd ? KdTree3::KnnKernel::automatic : KdTree3::KnnKernel::portable);
   res.ms_knn = ms_since(t0);
 
   // 2. Boruvka on the complete mutual-reachability graph.
@@ -100,6 +157,12 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
       node_min_core[k] = std::min(node_min_core[nd.left], node_min_core[nd.right]);
     }
   }
+  // Float copies of the squared core distances, for the SIMD leaf scans' prefilter.
+  std::vector<float> core2f(core2.begin(), core2.end());
+#ifdef PSA_HAVE_AVX512_MST
+  const bool simd_mst = params.simd && KdTree3::avx512_available();
+  MstLanes mst_lanes;
+#endif
   std::vector<std::int32_t> leaf_of(N);  // per tree slot: its leaf
   for (std::size_t k = 0; k < nodes.size(); ++k)
     if (nodes[k].leaf())
@@ -278,8 +341,30 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
         if (lower[q] < std::min(bc.w, cap)) active.push_back(q), leaf_lb = std::min(leaf_lb, lower[q]);
       if (active.empty()) continue;
       res.boruvka_searches += active.size();
+#ifdef PSA_HAVE_AVX512_MST
+      // The SIMD scan checks every active query against every point (the scalar one skips queries by their
+      // bounds), so it is used in the exact mode only, where that cannot change the result.
+      const bool lanes = simd_mst && !approximate && active.size() <= 16;
+      if (lanes) {
+        mst_lanes.count = static_cast<std::uint32_t>(active.size()), mst_lanes.component = c;
+        for (std::uint32_t a = 0; a < mst_lanes.count; ++a) {
+          const std::uint32_t q = active[a];
+          mst_lanes.x[a] = X[q], mst_lanes.y[a] = Y[q], mst_lanes.z[a] = Z[q], mst_lanes.core[a] = core2f[q];
+          mst_lanes.slot[a] = q;
+        }
+        for (std::uint32_t a = mst_lanes.count; a < 16; ++a)
+          mst_lanes.x[a] = mst_lanes.y[a] = mst_lanes.z[a] = mst_lanes.core[a] = 0;
+      }
+#endif
       auto scan_leaf = [&](std::int32_t id) {
         const auto& nd = nodes[id];
+#ifdef PSA_HAVE_AVX512_MST
+        if (lanes) {
+          mst_scan_leaf_avx512(mst_lanes, X.data(), Y.data(), Z.data(), core2f.data(), core2.data(), comp.data(),
+                               nd.begin, nd.end, bc);
+          return;
+        }
+#endif
         for (std::uint32_t q : active) {
           const double qx = X[q], qy = Y[q], qz = Z[q];
           if (std::max({lower[q], node_min_core[id], KdTree3::box_dist2(nd, qx, qy, qz)}) >= std::min(bc.w, cap))

@@ -28,7 +28,7 @@ config::Params bind_params(HdbscanParams& p) {
       .add("max_cluster_size", &p.max_cluster_size, "points, largest selectable cluster (0 = no limit)")
       .add("keep_largest", &p.keep_largest, "keep only the N largest clusters (0 = all)")
       .add("leaf_size", &p.leaf_size, "KD-tree leaf size")
-      .add("simd_knn", &p.simd_knn, "AVX-512 kNN kernel where the CPU has it (same results, speed only)");
+      .add("simd", &p.simd, "AVX-512 kernels where the CPU has it (same results, speed only)");
   return b;
 }
 

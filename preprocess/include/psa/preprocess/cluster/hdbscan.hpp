@@ -25,7 +25,7 @@ struct HdbscanParams {
   int max_cluster_size = 0;            // points; larger clusters cannot be selected (eom); 0 = no limit
   int keep_largest = 0;                // keep only the N largest clusters, others become noise; 0 = all
   int leaf_size = 16;                  // KD-tree leaf size (speed only)
-  bool simd_knn = true;                // AVX-512 kNN kernel where the CPU has it (identical results, speed only)
+  bool simd = true;                    // AVX-512 kernels (kNN, MST leaf scans) where the CPU has it; same results
   bool approximate_mst = false;        // mimic hdbscan's approx_min_span_tree (stale bounds); NOT exact, API only
 
   void validate() const;  // psa::UsageError naming the offending value
