@@ -114,6 +114,7 @@ TEST(KdTree3, AllKnnMatchesSortingForEveryLeafSizeAndK) {
   using Kernel = psa::preprocess::KdTree3::KnnKernel;
   std::vector<Kernel> kernels{Kernel::portable};
   if (psa::preprocess::KdTree3::avx512_available()) kernels.push_back(Kernel::avx512);
+  if (psa::preprocess::KdTree3::avx2_available()) kernels.push_back(Kernel::avx2);
   const auto xyz = blobs(11, 400, 0.05);
   for (const Kernel kernel : kernels)
   for (const std::uint32_t leaf : {1u, 4u, 16u, 64u}) {
@@ -158,12 +159,16 @@ TEST(KdTree3, AllKnnMatchesSortingForEveryLeafSizeAndK) {
   }
 }
 
-TEST(KdTree3, Avx512KernelEqualsPortableOnTiesDuplicatesAndExtremeScales) {
-  // The AVX-512 kernel filters in float; its results must equal the portable kernel's bit for bit, including
-  // where its per-query lists overflow with near-ties (many duplicates: the portable fallback answers those),
-  // at tiny scales (float underflow) and far from the origin (large float rounding).
-  if (!psa::preprocess::KdTree3::avx512_available()) GTEST_SKIP() << "this CPU has no AVX-512F";
+TEST(KdTree3, SimdKernelsEqualPortableOnTiesDuplicatesAndExtremeScales) {
+  // The SIMD kernels filter in float; their results must equal the portable kernel's bit for bit, including
+  // where their per-query lists overflow with near-ties (many duplicates: the portable fallback answers those),
+  // in a leaf of 3000 identical points (which cannot be split), at tiny scales (float underflow) and far from
+  // the origin (large float rounding).
   using Kernel = psa::preprocess::KdTree3::KnnKernel;
+  std::vector<Kernel> kernels;
+  if (psa::preprocess::KdTree3::avx512_available()) kernels.push_back(Kernel::avx512);
+  if (psa::preprocess::KdTree3::avx2_available()) kernels.push_back(Kernel::avx2);
+  if (kernels.empty()) GTEST_SKIP() << "this CPU has neither AVX-512F nor AVX2";
   struct Case {
     const char* name;
     std::vector<float> xyz;
@@ -178,6 +183,11 @@ TEST(KdTree3, Avx512KernelEqualsPortableOnTiesDuplicatesAndExtremeScales) {
     cases.push_back({"30 copies", rep});
   }
   {
+    auto xyz = blobs(12, 1000, 0.0);
+    for (int r = 0; r < 3000; ++r) xyz.insert(xyz.end(), {1.5f, 2.5f, 0.5f});
+    cases.push_back({"3000 identical points", xyz});
+  }
+  {
     auto xyz = blobs(8, 2000, 0.0);
     for (auto& v : xyz) v *= 1e-17f;  // squared distances ~1e-34: below the float floor
     cases.push_back({"tiny scale", xyz});
@@ -190,18 +200,19 @@ TEST(KdTree3, Avx512KernelEqualsPortableOnTiesDuplicatesAndExtremeScales) {
   for (const auto& c : cases) {
     const auto n = static_cast<std::uint32_t>(c.xyz.size() / 3);
     psa::preprocess::KdTree3 tree(c.xyz.data(), n, 16);
+    for (const Kernel kernel : kernels)
     for (const int k : {1, 6, 21, 61}) {
       std::vector<double> d_ref, d_simd;
       std::vector<std::uint32_t> i_ref, i_simd;
       tree.all_knn(k, d_ref, i_ref, Kernel::portable);
-      tree.all_knn(k, d_simd, i_simd, Kernel::avx512);
+      tree.all_knn(k, d_simd, i_simd, kernel);
       ASSERT_EQ(d_simd.size(), d_ref.size());
       for (std::uint32_t q = 0; q < n; ++q) {
         std::vector<double> a(d_ref.begin() + std::size_t{q} * k, d_ref.begin() + std::size_t{q + 1} * k);
         std::vector<double> b(d_simd.begin() + std::size_t{q} * k, d_simd.begin() + std::size_t{q + 1} * k);
-        ASSERT_EQ(b[0], a[0]) << c.name << " k " << k << " query " << q << ": k-th distance";
+        ASSERT_EQ(b[0], a[0]) << c.name << " kernel " << int(kernel) << " k " << k << " query " << q << ": k-th distance";
         std::sort(a.begin(), a.end()), std::sort(b.begin(), b.end());
-        ASSERT_EQ(b, a) << c.name << " k " << k << " query " << q;
+        ASSERT_EQ(b, a) << c.name << " kernel " << int(kernel) << " k " << k << " query " << q;
       }
     }
   }

@@ -214,11 +214,13 @@ void knn_block_portable(const KdTree3& t, std::size_t li, std::uint32_t first, s
       const std::uint32_t p = first + a;
       const double px = X[p], py = Y[p], pz = Z[p];
       const double tq = thr(a);
-      if (KdTree3::box_dist2(M, px, py, pz) > tq) continue;
+      // A full heap of exact duplicates (k-th distance 0) cannot improve; without this test a big leaf of
+      // identical points (a leaf that cannot be split) costs its size squared.
+      if (tq == 0 || KdTree3::box_dist2(M, px, py, pz) > tq) continue;
       double* hd = &heap_d[std::size_t{a} * (K + 1)];
       std::uint32_t* hi = &heap_i[std::size_t{a} * (K + 1)];
       if (!(tq < kFloatFilterMax) || tq < kFloatFilterMin) {  // heap not full yet, duplicates, absurd coordinates
-        for (std::uint32_t j = 0; j < m; ++j)
+        for (std::uint32_t j = 0; j < m && !(fill[a] == K && hd[0] == 0); ++j)
           push(hd, hi, fill[a], squared_distance(px, py, pz, mx[j], my[j], mz[j]), M.begin + j);
         continue;
       }
@@ -311,7 +313,9 @@ struct Avx512Block {
   std::uint32_t KE = 0, K = 0;
 };
 
-__attribute__((target("avx512f"))) inline void avx512_scan(Avx512Block& b, const float* X, const float* Y,
+// Returns true once every lane's list is all zeros (exact duplicates): nothing can change any more, and the
+// caller stops (each query then goes to the portable fallback, which stops early on duplicates too).
+__attribute__((target("avx512f"))) inline bool avx512_scan(Avx512Block& b, const float* X, const float* Y,
                                                           const float* Z, std::uint32_t begin, std::uint32_t end) {
   const __m512 margin = _mm512_set1_ps(kListMargin), floor = _mm512_set1_ps(kListFloor);
   const std::uint32_t last = b.KE - 1;
@@ -339,7 +343,9 @@ __attribute__((target("avx512f"))) inline void avx512_scan(Avx512Block& b, const
       lt = prev;
     }
     b.th = _mm512_max_ps(_mm512_mul_ps(b.s[b.K - 1], margin), floor);
+    if (_mm512_cmp_ps_mask(b.s[last], _mm512_setzero_ps(), _CMP_EQ_OQ) == 0xFFFF) return true;
   }
+  return false;
 }
 
 // The float pruning bound for box distances: a box whose float distance exceeds it is, despite float error,
@@ -367,14 +373,14 @@ __attribute__((target("avx512f"))) void knn_leaf_avx512(const KdTree3& t, std::s
     // The pruning bound is the largest lane threshold, widened by 1e-6 so that a box further away than it holds
     // no point whose float distance could still pass a threshold.
     auto bound = [&b]() __attribute__((target("avx512f"))) { return double(_mm512_reduce_max_ps(b.th)) * (1 + 1e-6); };
-    avx512_scan(b, X, Y, Z, L.begin, L.end);
+    bool saturated = avx512_scan(b, X, Y, Z, L.begin, L.end);
     double R = bound();
     float Rf = prune_bound(R);
     const KdTree3::FloatBox Lbox = KdTree3::float_box(L);
 
     alignas(64) float th[16];
     auto from = static_cast<std::int32_t>(li);
-    for (std::int32_t up = L.parent; up >= 0; from = up, up = nodes[up].parent) {
+    for (std::int32_t up = L.parent; up >= 0 && !saturated; from = up, up = nodes[up].parent) {
       const KdTree3::Node& A = nodes[from];
       _mm512_store_ps(th, b.th);
       bool enclosed = true;
@@ -394,7 +400,8 @@ __attribute__((target("avx512f"))) void knn_leaf_avx512(const KdTree3& t, std::s
         if (d > Rf) continue;
         const KdTree3::Node& nd = nodes[id];
         if (nd.leaf()) {
-          avx512_scan(b, X, Y, Z, nd.begin, nd.end);
+          saturated = avx512_scan(b, X, Y, Z, nd.begin, nd.end);
+          if (saturated) break;
           R = bound();
           Rf = prune_bound(R);
           continue;
@@ -431,6 +438,134 @@ __attribute__((target("avx512f"))) void knn_leaf_avx512(const KdTree3& t, std::s
     }
   }
 }
+
+// The same kernel with AVX2: 8 lanes, so a leaf of 16 is answered as two chunks of 8, each searched with the
+// bounding box of its own 8 queries (tighter than the leaf's).
+struct Avx2Block {
+  __m256 qx, qy, qz;
+  __m256 s[kMaxList];
+  __m256i si[kMaxList];
+  __m256 th;
+  std::uint32_t KE = 0, K = 0;
+};
+
+__attribute__((target("avx2"))) inline bool avx2_scan(Avx2Block& b, const float* X, const float* Y, const float* Z,
+                                                      std::uint32_t begin, std::uint32_t end) {
+  const __m256 margin = _mm256_set1_ps(kListMargin), floor = _mm256_set1_ps(kListFloor);
+  const std::uint32_t last = b.KE - 1;
+  for (std::uint32_t j = begin; j < end; ++j) {
+    const __m256 dx = _mm256_sub_ps(b.qx, _mm256_set1_ps(X[j]));
+    const __m256 dy = _mm256_sub_ps(b.qy, _mm256_set1_ps(Y[j]));
+    const __m256 dz = _mm256_sub_ps(b.qz, _mm256_set1_ps(Z[j]));
+    const __m256 d = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)), _mm256_mul_ps(dz, dz));
+    if (!_mm256_movemask_ps(_mm256_cmp_ps(d, b.th, _CMP_LE_OQ))) continue;
+    const __m256 dj = _mm256_castsi256_ps(_mm256_set1_epi32(static_cast<int>(j)));
+    __m256 lt = _mm256_cmp_ps(d, b.s[last], _CMP_LT_OQ);
+    for (std::uint32_t i = last; _mm256_movemask_ps(lt); --i) {
+      __m256 v = _mm256_blendv_ps(b.s[i], d, lt);
+      __m256 vi = _mm256_blendv_ps(_mm256_castsi256_ps(b.si[i]), dj, lt);
+      __m256 prev = _mm256_setzero_ps();
+      if (i > 0) {
+        prev = _mm256_cmp_ps(d, b.s[i - 1], _CMP_LT_OQ);
+        v = _mm256_blendv_ps(v, b.s[i - 1], prev);
+        vi = _mm256_blendv_ps(vi, _mm256_castsi256_ps(b.si[i - 1]), prev);
+      }
+      b.s[i] = v, b.si[i] = _mm256_castps_si256(vi);
+      lt = prev;
+    }
+    b.th = _mm256_max_ps(_mm256_mul_ps(b.s[b.K - 1], margin), floor);
+    if (_mm256_movemask_ps(_mm256_cmp_ps(b.s[last], _mm256_setzero_ps(), _CMP_EQ_OQ)) == 0xFF) return true;
+  }
+  return false;
+}
+
+__attribute__((target("avx2"))) void knn_leaf_avx2(const KdTree3& t, std::size_t li, std::uint32_t K, KnnScratch& sc,
+                                                   Avx2Block& b, const KnnOutput& out) {
+  const auto& nodes = t.nodes();
+  const float *X = t.x().data(), *Y = t.y().data(), *Z = t.z().data();
+  const KdTree3::Node& L = nodes[li];
+  b.K = K, b.KE = K + kExtra;
+  DistanceNodeStack stack;
+  const __m256 inf = _mm256_set1_ps(std::numeric_limits<float>::infinity());
+  for (std::uint32_t c0 = L.begin; c0 < L.end; c0 += 8) {
+    const std::uint32_t nq = std::min<std::uint32_t>(8, L.end - c0);
+    alignas(32) float qx[8], qy[8], qz[8];
+    KdTree3::FloatBox Qbox = KdTree3::float_box(X[c0], Y[c0], Z[c0]);
+    for (std::uint32_t a = 0; a < 8; ++a) {
+      const std::uint32_t p = c0 + (a < nq ? a : 0);  // spare lanes repeat the first query
+      qx[a] = X[p], qy[a] = Y[p], qz[a] = Z[p];
+      const float c[3] = {X[p], Y[p], Z[p]};
+      for (int k = 0; k < 3; ++k) Qbox.lo[k] = std::min(Qbox.lo[k], c[k]), Qbox.hi[k] = std::max(Qbox.hi[k], c[k]);
+    }
+    b.qx = _mm256_load_ps(qx), b.qy = _mm256_load_ps(qy), b.qz = _mm256_load_ps(qz);
+    for (std::uint32_t i = 0; i < b.KE; ++i) b.s[i] = inf, b.si[i] = _mm256_set1_epi32(-1);
+    b.th = inf;
+    alignas(32) float th[8];
+    auto bound = [&b, &th]() __attribute__((target("avx2"))) {
+      _mm256_store_ps(th, b.th);
+      return double(*std::max_element(th, th + 8)) * (1 + 1e-6);
+    };
+    bool saturated = avx2_scan(b, X, Y, Z, L.begin, L.end);
+    double R = bound();
+    float Rf = prune_bound(R);
+    auto from = static_cast<std::int32_t>(li);
+    for (std::int32_t up = L.parent; up >= 0 && !saturated; from = up, up = nodes[up].parent) {
+      const KdTree3::Node& A = nodes[from];
+      _mm256_store_ps(th, b.th);
+      bool enclosed = true;
+      for (std::uint32_t a = 0; a < nq && enclosed; ++a) {
+        const double in = KdTree3::inner_dist(A, qx[a], qy[a], qz[a]);
+        enclosed = in * in >= double(th[a]) * (1 + 1e-6);
+      }
+      if (enclosed) break;
+      const std::int32_t sibling = nodes[up].left == from ? nodes[up].right : nodes[up].left;
+      stack.clear();
+      stack.push_back(sibling, KdTree3::box_dist2_float(nodes[sibling], Qbox));
+      while (!stack.empty()) {
+        const std::int32_t id = stack.top_node();
+        const float d = stack.top_distance();
+        stack.pop_back();
+        if (d > Rf) continue;
+        const KdTree3::Node& nd = nodes[id];
+        if (nd.leaf()) {
+          saturated = avx2_scan(b, X, Y, Z, nd.begin, nd.end);
+          if (saturated) break;
+          R = bound();
+          Rf = prune_bound(R);
+          continue;
+        }
+        stack.push_children_nearer_first(nd, KdTree3::box_dist2_float(nodes[nd.left], Qbox),
+                                         KdTree3::box_dist2_float(nodes[nd.right], Qbox));
+      }
+    }
+    alignas(32) float sv[kMaxList][8];
+    alignas(32) std::uint32_t sid[kMaxList][8];
+    for (std::uint32_t i = 0; i < b.KE; ++i)
+      _mm256_store_ps(sv[i], b.s[i]), _mm256_store_si256(reinterpret_cast<__m256i*>(sid[i]), b.si[i]);
+    _mm256_store_ps(th, b.th);
+    sc.out_d.resize(K), sc.out_i.resize(K);
+    for (std::uint32_t a = 0; a < nq; ++a) {
+      const float tf = th[a];
+      if (!(sv[b.KE - 1][a] > tf)) {
+        knn_block_portable(t, li, c0 + a, 1, K, sc, sc.out_d.data(), sc.out_i.data());
+        out.store(c0 + a, sc.out_d.data(), sc.out_i.data());
+        continue;
+      }
+      double cd[kMaxList];
+      std::uint32_t ci[kMaxList];
+      std::uint32_t m = 0;
+      for (std::uint32_t i = 0; i < b.KE && sv[i][a] <= tf; ++i) {
+        const std::uint32_t j = sid[i][a];
+        const double d = squared_distance(qx[a], qy[a], qz[a], X[j], Y[j], Z[j]);
+        std::uint32_t p = m++;
+        while (p > 0 && cd[p - 1] > d) cd[p] = cd[p - 1], ci[p] = ci[p - 1], --p;
+        cd[p] = d, ci[p] = j;
+      }
+      std::reverse(cd, cd + K), std::reverse(ci, ci + K);
+      out.store(c0 + a, cd, ci);
+    }
+  }
+}
 #pragma GCC diagnostic pop
 #endif
 
@@ -444,30 +579,49 @@ bool KdTree3::avx512_available() {
 #endif
 }
 
+bool KdTree3::avx2_available() {
+#ifdef PSA_HAVE_AVX512_KERNEL
+  return __builtin_cpu_supports("avx2");
+#else
+  return false;
+#endif
+}
+
 namespace {
 
 void knn_all_leaves(const KdTree3& t, KdTree3::KnnKernel kernel, const KnnOutput& out) {
+  using Kernel = KdTree3::KnnKernel;
   const std::uint32_t n = t.size(), K = out.K;
-  if (kernel == KdTree3::KnnKernel::avx512 && !KdTree3::avx512_available())
+  if (kernel == Kernel::avx512 && !KdTree3::avx512_available())
     throw Error("the AVX-512 kNN kernel was requested but this CPU (or build) has no AVX-512F");
+  if (kernel == Kernel::avx2 && !KdTree3::avx2_available())
+    throw Error("the AVX2 kNN kernel was requested but this CPU (or build) has no AVX2");
   if (n == 0) return;
   KnnScratch sc;
+  // The SIMD lists need K + kExtra slots, and every query needs K real points (fewer points than K: portable).
+  const bool fits = K + kExtra <= kMaxList && n >= K;
+  if (kernel == Kernel::automatic)
+    kernel = !fits ? Kernel::portable
+                   : (KdTree3::avx512_available() ? Kernel::avx512
+                                                  : (KdTree3::avx2_available() ? Kernel::avx2 : Kernel::portable));
+  if (!fits) kernel = Kernel::portable;
 #ifdef PSA_HAVE_AVX512_KERNEL
-  // The lists need K + kExtra slots, and every query needs K real points (fewer points than K: portable).
-  const bool simd =
-      kernel != KdTree3::KnnKernel::portable && KdTree3::avx512_available() && K + kExtra <= kMaxList && n >= K;
-  std::unique_ptr<Avx512Block> block;
-  if (simd) block = std::make_unique<Avx512Block>();
-#else
-  const bool simd = false;
+  std::unique_ptr<Avx512Block> block512;
+  std::unique_ptr<Avx2Block> block256;
+  if (kernel == Kernel::avx512) block512 = std::make_unique<Avx512Block>();
+  if (kernel == Kernel::avx2) block256 = std::make_unique<Avx2Block>();
 #endif
   const auto& nodes = t.nodes();
   for (std::size_t li = 0; li < nodes.size(); ++li) {
     const KdTree3::Node& L = nodes[li];
     if (!L.leaf()) continue;
 #ifdef PSA_HAVE_AVX512_KERNEL
-    if (simd) {
-      knn_leaf_avx512(t, li, K, sc, *block, out);
+    if (kernel == Kernel::avx512) {
+      knn_leaf_avx512(t, li, K, sc, *block512, out);
+      continue;
+    }
+    if (kernel == Kernel::avx2) {
+      knn_leaf_avx2(t, li, K, sc, *block256, out);
       continue;
     }
 #endif

@@ -39,11 +39,13 @@ class KdTree3 {
   // Which implementation all_knn uses. Both give the same distances bit for bit (the SIMD one filters in float
   // with a proven margin and finishes in double); only the speed differs.
   enum class KnnKernel {
-    automatic,  // AVX-512 when the CPU has it, else portable
+    automatic,  // AVX-512 when the CPU has it, else AVX2, else portable
     portable,   // scalar code, any CPU
     avx512,     // one SIMD lane per query (16 queries at once); psa::Error if the CPU lacks AVX-512F
+    avx2,       // the same with 8 lanes; psa::Error if the CPU lacks AVX2
   };
   static bool avx512_available();
+  static bool avx2_available();
 
   // For every point (tree order), the squared distances and tree-order ids of its k nearest points including
   // itself, as a max-heap: slot 0 holds the k-th (largest) distance, the others are in no particular order.
