@@ -2,9 +2,10 @@
 // (scikit-learn-contrib hdbscan 0.8.40, ../shared/reference/oracle/hdbscan_results.jsonl), the adjusted Rand
 // index against the reference labels, cluster counts; then the scaling over input size.
 // Usage: bench_hdbscan [SHARED_DIR] [--runs N] [--only FRAME_SUBSTRING] [--eps E] [--no-scaling] [--min-samples M]
-//                      [--leaf-size L] [--approx-mst]
+//                      [--leaf-size L] [--approx-mst] [--no-simd]
 // (--only/--eps/--no-scaling select one case, e.g. for `valgrind --tool=callgrind` instruction counts;
-// --min-samples tests hypotheses about the reference's core-distance convention, e.g. 19 = "20 including itself").
+// --min-samples tests hypotheses about the reference's core-distance convention, e.g. 19 = "20 including itself";
+// --no-simd times the portable scalar code instead of the AVX-512/AVX2 kernels).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -22,6 +23,7 @@
 #include "psa/common/memory.hpp"
 #include "psa/data/frame.hpp"
 #include "psa/preprocess/cluster/hdbscan.hpp"
+#include "psa/preprocess/cluster/kdtree.hpp"
 #include "psa/preprocess/cluster/rand_index.hpp"
 
 namespace fs = std::filesystem;
@@ -43,7 +45,7 @@ int main(int argc, char** argv) {
   int runs = 5;
   std::string only;
   double only_eps = -1;
-  bool scaling = true, approx_mst = false;
+  bool scaling = true, approx_mst = false, simd = true;
   int min_samples = 0, leaf_size = preprocess::HdbscanParams{}.leaf_size;
   for (int i = 1; i < argc; ++i) {
     std::string a = argv[i];
@@ -52,6 +54,7 @@ int main(int argc, char** argv) {
     else if (a == "--eps" && i + 1 < argc) only_eps = std::stod(argv[++i]);
     else if (a == "--no-scaling") scaling = false;
     else if (a == "--approx-mst") approx_mst = true;
+    else if (a == "--no-simd") simd = false;
     else if (a == "--min-samples" && i + 1 < argc) min_samples = std::stoi(argv[++i]);
     else if (a == "--leaf-size" && i + 1 < argc) leaf_size = std::stoi(argv[++i]);
     else shared = a;
@@ -67,7 +70,12 @@ int main(int argc, char** argv) {
       {"semkitti_00_000002", "semkitti_00_000002.bin"}, {"kitti_obj_000008_fov", "kitti_obj_000008_fov.bin"},
       {"nuscenes_LIDAR_TOP_1532402927647951", "nuscenes_LIDAR_TOP_1532402927647951.pcd.bin"},
       {"ouster128_000000", "ouster128_000000.bin"}};
-  std::printf("HDBSCAN min_cluster_size 20, eom, 1 thread; ours = median of %d runs (knn + exact MST + tree)\n", runs);
+  const char* kernel = !simd ? "portable (--no-simd)"
+                       : preprocess::KdTree3::avx512_available() ? "AVX-512"
+                       : preprocess::KdTree3::avx2_available()   ? "AVX2 (MST scans scalar)"
+                                                                 : "portable (no AVX2 on this CPU)";
+  std::printf("HDBSCAN min_cluster_size 20, eom, 1 thread, %s kernels; ours = median of %d runs (knn + exact MST + "
+              "tree)\n", kernel, runs);
   std::printf("%-36s %5s %7s | %9s %9s %7s | %6s | %8s %8s\n", "frame", "eps", "points", "ours s", "ref s", "ratio",
               "ARI", "clusters", "ref");
   for (std::string line; std::getline(jf, line);) {
@@ -98,6 +106,7 @@ int main(int argc, char** argv) {
     p.min_samples = min_samples;
     p.leaf_size = leaf_size;
     p.approximate_mst = approx_mst;
+    p.simd = simd;
     std::vector<double> secs;
     preprocess::HdbscanResult res;
     for (int r = 0; r < runs; ++r) {
@@ -135,6 +144,7 @@ int main(int argc, char** argv) {
     for (std::size_t k = 0; k < m; ++k)
       xyz[3 * k] = fr.cloud.x[pool[k]], xyz[3 * k + 1] = fr.cloud.y[pool[k]], xyz[3 * k + 2] = fr.cloud.z[pool[k]];
     preprocess::HdbscanParams p;
+    p.simd = simd;
     std::vector<double> secs;
     for (int r = 0; r < std::max(1, runs / 2); ++r) {
       const auto t0 = std::chrono::steady_clock::now();
