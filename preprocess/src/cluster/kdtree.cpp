@@ -301,6 +301,7 @@ void knn_block_portable(const KdTree3& t, std::size_t li, std::uint32_t first, s
 // that threshold (unless more than K + kExtra are, then the portable code answers it); the float error of
 // ~3e-7 is far inside the margin, so the exact K nearest are among them, and their double distances decide.
 constexpr std::uint32_t kExtra = 3;            // list slots beyond K, room for near-ties
+constexpr std::uint32_t kExtraTied = 11;       // the same where near-ties are common (see widen_if_tied)
 constexpr std::uint32_t kMaxList = 64;         // K + kExtra at most; larger K uses the portable code
 constexpr float kListMargin = 1.0f + 8e-6f;    // relative, far above the float error of ~3e-7
 constexpr float kListFloor = 1e-30f;           // m^2; below this float underflow is no longer negligible
@@ -311,6 +312,7 @@ struct Avx512Block {
   __m512i si[kMaxList];      // per lane: the tree slots of those distances
   __m512 th;                 // per lane: insertion threshold
   std::uint32_t KE = 0, K = 0;
+  std::uint64_t queries = 0, fallbacks = 0;  // for widen_if_tied
 };
 
 // Returns true once every lane's list is all zeros (exact duplicates): nothing can change any more, and the
@@ -357,7 +359,7 @@ __attribute__((target("avx512f"))) void knn_leaf_avx512(const KdTree3& t, std::s
   const auto& nodes = t.nodes();
   const float *X = t.x().data(), *Y = t.y().data(), *Z = t.z().data();
   const KdTree3::Node& L = nodes[li];
-  b.K = K, b.KE = K + kExtra;
+  b.K = K;
   DistanceNodeStack stack;
   const __m512 inf = _mm512_set1_ps(std::numeric_limits<float>::infinity());
   for (std::uint32_t c0 = L.begin; c0 < L.end; c0 += 16) {
@@ -418,7 +420,9 @@ __attribute__((target("avx512f"))) void knn_leaf_avx512(const KdTree3& t, std::s
     sc.out_d.resize(K), sc.out_i.resize(K);
     for (std::uint32_t a = 0; a < nq; ++a) {
       const float tf = th[a];
+      ++b.queries;
       if (!(sv[b.KE - 1][a] > tf)) {  // the list may have dropped a point within the threshold
+        ++b.fallbacks;
         knn_block_portable(t, li, c0 + a, 1, K, sc, sc.out_d.data(), sc.out_i.data());
         out.store(c0 + a, sc.out_d.data(), sc.out_i.data());
         continue;
@@ -447,6 +451,7 @@ struct Avx2Block {
   __m256i si[kMaxList];
   __m256 th;
   std::uint32_t KE = 0, K = 0;
+  std::uint64_t queries = 0, fallbacks = 0;  // for widen_if_tied
 };
 
 __attribute__((target("avx2"))) inline bool avx2_scan(Avx2Block& b, const float* X, const float* Y, const float* Z,
@@ -484,7 +489,7 @@ __attribute__((target("avx2"))) void knn_leaf_avx2(const KdTree3& t, std::size_t
   const auto& nodes = t.nodes();
   const float *X = t.x().data(), *Y = t.y().data(), *Z = t.z().data();
   const KdTree3::Node& L = nodes[li];
-  b.K = K, b.KE = K + kExtra;
+  b.K = K;
   DistanceNodeStack stack;
   const __m256 inf = _mm256_set1_ps(std::numeric_limits<float>::infinity());
   for (std::uint32_t c0 = L.begin; c0 < L.end; c0 += 8) {
@@ -546,7 +551,9 @@ __attribute__((target("avx2"))) void knn_leaf_avx2(const KdTree3& t, std::size_t
     sc.out_d.resize(K), sc.out_i.resize(K);
     for (std::uint32_t a = 0; a < nq; ++a) {
       const float tf = th[a];
+      ++b.queries;
       if (!(sv[b.KE - 1][a] > tf)) {
+        ++b.fallbacks;
         knn_block_portable(t, li, c0 + a, 1, K, sc, sc.out_d.data(), sc.out_i.data());
         out.store(c0 + a, sc.out_d.data(), sc.out_i.data());
         continue;
@@ -589,6 +596,15 @@ bool KdTree3::avx2_available() {
 
 namespace {
 
+// Data with many exact ties (e.g. nuScenes, where ~18 % of the rows repeat another's coordinates) overflow the
+// k + 3 lists often, and each overflow costs a portable search. Past 2 % of the first 2000 queries the lists
+// grow to k + 11 for the rest of the cloud (more slots cost ~6 % where ties are rare). Only speed depends on it.
+template <class Block>
+void widen_if_tied(Block& b) {
+  if (b.KE == b.K + kExtra && b.queries >= 2000 && b.fallbacks * 50 > b.queries)
+    b.KE = std::min(b.K + kExtraTied, kMaxList);
+}
+
 void knn_all_leaves(const KdTree3& t, KdTree3::KnnKernel kernel, const KnnOutput& out) {
   using Kernel = KdTree3::KnnKernel;
   const std::uint32_t n = t.size(), K = out.K;
@@ -608,8 +624,8 @@ void knn_all_leaves(const KdTree3& t, KdTree3::KnnKernel kernel, const KnnOutput
 #ifdef PSA_HAVE_AVX512_KERNEL
   std::unique_ptr<Avx512Block> block512;
   std::unique_ptr<Avx2Block> block256;
-  if (kernel == Kernel::avx512) block512 = std::make_unique<Avx512Block>();
-  if (kernel == Kernel::avx2) block256 = std::make_unique<Avx2Block>();
+  if (kernel == Kernel::avx512) block512 = std::make_unique<Avx512Block>(), block512->KE = K + kExtra;
+  if (kernel == Kernel::avx2) block256 = std::make_unique<Avx2Block>(), block256->KE = K + kExtra;
 #endif
   const auto& nodes = t.nodes();
   for (std::size_t li = 0; li < nodes.size(); ++li) {
@@ -618,10 +634,12 @@ void knn_all_leaves(const KdTree3& t, KdTree3::KnnKernel kernel, const KnnOutput
 #ifdef PSA_HAVE_AVX512_KERNEL
     if (kernel == Kernel::avx512) {
       knn_leaf_avx512(t, li, K, sc, *block512, out);
+      widen_if_tied(*block512);
       continue;
     }
     if (kernel == Kernel::avx2) {
       knn_leaf_avx2(t, li, K, sc, *block256, out);
+      widen_if_tied(*block256);
       continue;
     }
 #endif
