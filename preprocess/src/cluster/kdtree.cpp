@@ -312,6 +312,7 @@ struct Avx512Block {
   __m512i si[kMaxList];      // per lane: the tree slots of those distances
   __m512 th;                 // per lane: insertion threshold
   std::uint32_t KE = 0, K = 0;
+  std::uint32_t filled = 0;  // finite entries per list (the same in every lane: see avx512_scan)
   std::uint64_t queries = 0, fallbacks = 0;  // for widen_if_tied
 };
 
@@ -330,9 +331,13 @@ __attribute__((target("avx512f"))) inline bool avx512_scan(Avx512Block& b, const
     // Insertion from the back of the sorted lists: level i takes s[i-1] where d is below it, d where d falls
     // between s[i-1] and s[i], and keeps s[i] otherwise. The first level where no lane's d is below s[i-1] ends
     // it, as nothing in front moves.
+    // While the lists fill, every candidate enters every lane (anything beats the inf slots), so all lanes hold
+    // `filled` finite entries and the insertion can start at slot `filled` instead of the back.
     const __m512i dj = _mm512_set1_epi32(static_cast<int>(j));
-    __mmask16 lt = _mm512_cmp_ps_mask(d, b.s[last], _CMP_LT_OQ);
-    for (std::uint32_t i = last; lt; --i) {
+    const std::uint32_t start = std::min(b.filled, last);
+    b.filled += b.filled < b.KE;
+    __mmask16 lt = _mm512_cmp_ps_mask(d, b.s[start], _CMP_LT_OQ);
+    for (std::uint32_t i = start; lt; --i) {
       __m512 v = _mm512_mask_blend_ps(lt, b.s[i], d);
       __m512i vi = _mm512_mask_blend_epi32(lt, b.si[i], dj);
       __mmask16 prev = 0;
@@ -372,6 +377,7 @@ __attribute__((target("avx512f"))) void knn_leaf_avx512(const KdTree3& t, std::s
     b.qx = _mm512_load_ps(qx), b.qy = _mm512_load_ps(qy), b.qz = _mm512_load_ps(qz);
     for (std::uint32_t i = 0; i < b.KE; ++i) b.s[i] = inf, b.si[i] = _mm512_set1_epi32(-1);
     b.th = inf;
+    b.filled = 0;
     // The pruning bound is the largest lane threshold, widened by 1e-6 so that a box further away than it holds
     // no point whose float distance could still pass a threshold.
     auto bound = [&b]() __attribute__((target("avx512f"))) { return double(_mm512_reduce_max_ps(b.th)) * (1 + 1e-6); };
@@ -451,6 +457,7 @@ struct Avx2Block {
   __m256i si[kMaxList];
   __m256 th;
   std::uint32_t KE = 0, K = 0;
+  std::uint32_t filled = 0;  // finite entries per list (the same in every lane: see avx512_scan)
   std::uint64_t queries = 0, fallbacks = 0;  // for widen_if_tied
 };
 
@@ -465,8 +472,10 @@ __attribute__((target("avx2"))) inline bool avx2_scan(Avx2Block& b, const float*
     const __m256 d = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)), _mm256_mul_ps(dz, dz));
     if (!_mm256_movemask_ps(_mm256_cmp_ps(d, b.th, _CMP_LE_OQ))) continue;
     const __m256 dj = _mm256_castsi256_ps(_mm256_set1_epi32(static_cast<int>(j)));
-    __m256 lt = _mm256_cmp_ps(d, b.s[last], _CMP_LT_OQ);
-    for (std::uint32_t i = last; _mm256_movemask_ps(lt); --i) {
+    const std::uint32_t start = std::min(b.filled, last);
+    b.filled += b.filled < b.KE;
+    __m256 lt = _mm256_cmp_ps(d, b.s[start], _CMP_LT_OQ);
+    for (std::uint32_t i = start; _mm256_movemask_ps(lt); --i) {
       __m256 v = _mm256_blendv_ps(b.s[i], d, lt);
       __m256 vi = _mm256_blendv_ps(_mm256_castsi256_ps(b.si[i]), dj, lt);
       __m256 prev = _mm256_setzero_ps();
@@ -505,6 +514,7 @@ __attribute__((target("avx2"))) void knn_leaf_avx2(const KdTree3& t, std::size_t
     b.qx = _mm256_load_ps(qx), b.qy = _mm256_load_ps(qy), b.qz = _mm256_load_ps(qz);
     for (std::uint32_t i = 0; i < b.KE; ++i) b.s[i] = inf, b.si[i] = _mm256_set1_epi32(-1);
     b.th = inf;
+    b.filled = 0;
     alignas(32) float th[8];
     auto bound = [&b, &th]() __attribute__((target("avx2"))) {
       _mm256_store_ps(th, b.th);
