@@ -25,6 +25,16 @@ struct KdTree3::BuildPoint {
   std::uint32_t index;
 };
 
+struct KdTree3::Box {
+  float lo[3] = {std::numeric_limits<float>::max(), std::numeric_limits<float>::max(),
+                 std::numeric_limits<float>::max()};
+  float hi[3] = {std::numeric_limits<float>::lowest(), std::numeric_limits<float>::lowest(),
+                 std::numeric_limits<float>::lowest()};
+  void add(const float* c) {
+    for (int d = 0; d < 3; ++d) lo[d] = std::min(lo[d], c[d]), hi[d] = std::max(hi[d], c[d]);
+  }
+};
+
 namespace {
 
 // The build's sort key along one axis: the coordinate's bits mapped to an unsigned integer that orders like
@@ -75,26 +85,27 @@ void select_kth(std::uint64_t* a, std::uint64_t* tmp, std::size_t n, std::size_t
 
 KdTree3::KdTree3(const float* xyz, std::uint32_t n, std::uint32_t leaf_size) {
   std::vector<BuildPoint> pts(n);
-  for (std::uint32_t i = 0; i < n; ++i) pts[i] = {{xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]}, i};
+  Box box;
+  for (std::uint32_t i = 0; i < n; ++i) {
+    pts[i] = {{xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]}, i};
+    box.add(pts[i].c);
+  }
   nodes_.reserve(2 * (n / std::max<std::uint32_t>(leaf_size, 1) + 1));
   std::vector<std::uint64_t> keys(n), tmp(n);  // split keys and the selection's scratch
-  if (n > 0) build(pts.data(), keys.data(), tmp.data(), xyz, 0, n, std::max<std::uint32_t>(leaf_size, 1));
+  if (n > 0) build(pts.data(), keys.data(), tmp.data(), xyz, 0, n, std::max<std::uint32_t>(leaf_size, 1), box);
   // Tree order, as structure of arrays.
   x_.resize(n), y_.resize(n), z_.resize(n), index_.resize(n);
   for (std::uint32_t k = 0; k < n; ++k) x_[k] = pts[k].c[0], y_[k] = pts[k].c[1], z_[k] = pts[k].c[2], index_[k] = pts[k].index;
 }
 
 std::int32_t KdTree3::build(BuildPoint* pts, std::uint64_t* keys, std::uint64_t* tmp, const float* xyz,
-                            std::uint32_t begin, std::uint32_t end, std::uint32_t leaf_size) {
+                            std::uint32_t begin, std::uint32_t end, std::uint32_t leaf_size, const Box& box) {
+  // `box` is the bounding box of pts[begin, end), computed by the caller while it placed them.
   const auto id = static_cast<std::int32_t>(nodes_.size());
   nodes_.push_back({});
   Node nd;
   nd.begin = begin, nd.end = end;
-  nd.lo[0] = nd.lo[1] = nd.lo[2] = std::numeric_limits<float>::max();
-  nd.hi[0] = nd.hi[1] = nd.hi[2] = std::numeric_limits<float>::lowest();
-  for (std::uint32_t k = begin; k < end; ++k) {
-    for (int d = 0; d < 3; ++d) nd.lo[d] = std::min(nd.lo[d], pts[k].c[d]), nd.hi[d] = std::max(nd.hi[d], pts[k].c[d]);
-  }
+  for (int d = 0; d < 3; ++d) nd.lo[d] = box.lo[d], nd.hi[d] = box.hi[d];
   if (end - begin > leaf_size) {
     // Split the widest dimension at the median (by coordinate, then input index); selection keeps this
     // O(n log n) overall, and the split does not depend on the standard library.
@@ -107,12 +118,25 @@ std::int32_t KdTree3::build(BuildPoint* pts, std::uint64_t* keys, std::uint64_t*
       const std::uint32_t mid = std::max(leaf_size, count / 2 / leaf_size * leaf_size);
       for (std::uint32_t k = begin; k < end; ++k) keys[k] = split_key(pts[k].c[dim], pts[k].index);
       select_kth(keys + begin, tmp + begin, end - begin, mid);
-      for (std::uint32_t k = begin; k < end; ++k) {
-        const auto i = static_cast<std::uint32_t>(keys[k]);
-        pts[k] = {{xyz[3 * std::size_t{i}], xyz[3 * std::size_t{i} + 1], xyz[3 * std::size_t{i} + 2]}, i};
-      }
-      nd.left = build(pts, keys, tmp, xyz, begin, begin + mid, leaf_size);
-      nd.right = build(pts, keys, tmp, xyz, begin + mid, end, leaf_size);
+      // Place the points in their new order and take the two children's boxes on the way.
+      auto place = [&](std::uint32_t from, std::uint32_t to) {
+        float lo0 = std::numeric_limits<float>::max(), lo1 = lo0, lo2 = lo0;
+        float hi0 = std::numeric_limits<float>::lowest(), hi1 = hi0, hi2 = hi0;
+        for (std::uint32_t k = from; k < to; ++k) {
+          const auto i = static_cast<std::uint32_t>(keys[k]);
+          const float x = xyz[3 * std::size_t{i}], y = xyz[3 * std::size_t{i} + 1], z = xyz[3 * std::size_t{i} + 2];
+          pts[k] = {{x, y, z}, i};
+          lo0 = std::min(lo0, x), hi0 = std::max(hi0, x);
+          lo1 = std::min(lo1, y), hi1 = std::max(hi1, y);
+          lo2 = std::min(lo2, z), hi2 = std::max(hi2, z);
+        }
+        Box b;
+        b.lo[0] = lo0, b.lo[1] = lo1, b.lo[2] = lo2, b.hi[0] = hi0, b.hi[1] = hi1, b.hi[2] = hi2;
+        return b;
+      };
+      const Box lbox = place(begin, begin + mid), rbox = place(begin + mid, end);
+      nd.left = build(pts, keys, tmp, xyz, begin, begin + mid, leaf_size, lbox);
+      nd.right = build(pts, keys, tmp, xyz, begin + mid, end, leaf_size, rbox);
       nodes_[nd.left].parent = id;
       nodes_[nd.right].parent = id;
     }

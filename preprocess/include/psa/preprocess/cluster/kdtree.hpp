@@ -124,8 +124,9 @@ class KdTree3 {
 
  private:
   struct BuildPoint;  // a point during the build (kdtree.cpp)
+  struct Box;         // a bounding box during the build
   std::int32_t build(BuildPoint* pts, std::uint64_t* keys, std::uint64_t* tmp, const float* xyz, std::uint32_t begin,
-                     std::uint32_t end, std::uint32_t leaf_size);
+                     std::uint32_t end, std::uint32_t leaf_size, const Box& box);
   std::vector<float> x_, y_, z_;
   std::vector<std::uint32_t> index_;
   std::vector<Node> nodes_;
