@@ -345,7 +345,7 @@ struct Avx512Block {
 __attribute__((target("avx512f"))) inline bool avx512_scan(Avx512Block& b, const float* X, const float* Y,
                                                           const float* Z, std::uint32_t begin, std::uint32_t end) {
   const __m512 margin = _mm512_set1_ps(kListMargin), floor = _mm512_set1_ps(kListFloor);
-  const std::uint32_t last = b.KE - 1;
+  const std::uint32_t last = b.KE - 1, kth = b.K - 1;
   for (std::uint32_t j = begin; j < end; ++j) {
     const __m512 dx = _mm512_sub_ps(b.qx, _mm512_set1_ps(X[j]));
     const __m512 dy = _mm512_sub_ps(b.qy, _mm512_set1_ps(Y[j]));
@@ -371,9 +371,12 @@ __attribute__((target("avx512f"))) inline bool avx512_scan(Avx512Block& b, const
         vi = _mm512_mask_blend_epi32(prev, vi, b.si[i - 1]);
       }
       b.s[i] = v, b.si[i] = vi;
+      // The threshold follows the k-th entry; taking it from the register, not from the slot just stored,
+      // keeps the next candidate's test off the store-to-load path. (An insertion that stops behind slot k - 1
+      // leaves it unchanged.)
+      if (i == kth) b.th = _mm512_max_ps(_mm512_mul_ps(v, margin), floor);
       lt = prev;
     }
-    b.th = _mm512_max_ps(_mm512_mul_ps(b.s[b.K - 1], margin), floor);
     if (_mm512_cmp_ps_mask(b.s[last], _mm512_setzero_ps(), _CMP_EQ_OQ) == 0xFFFF) return true;
   }
   return false;
