@@ -313,6 +313,11 @@ void knn_block_portable(const KdTree3& t, std::size_t li, std::uint32_t first, s
   }
 }
 
+// The SIMD kernels' per-query lists (see below).
+constexpr std::uint32_t kExtra = 3;            // list slots beyond K, room for near-ties
+constexpr std::uint32_t kExtraTied = 11;       // the same where near-ties are common (see widen_if_tied)
+constexpr std::uint32_t kMaxList = 64;         // K + kExtra at most; larger K uses the portable code
+
 #ifdef PSA_HAVE_AVX512_KERNEL
 // GCC 12's own intrinsics (_mm512_max_ps, _mm512_reduce_max_ps) start from _mm512_undefined_ps(), which its
 // -Wmaybe-uninitialized reports as a use of an uninitialised value; a known false positive.
@@ -324,9 +329,6 @@ void knn_block_portable(const KdTree3& t, std::size_t li, std::uint32_t first, s
 // skips most points with one compare. At the end each query has every point whose float distance is within
 // that threshold (unless more than K + kExtra are, then the portable code answers it); the float error of
 // ~3e-7 is far inside the margin, so the exact K nearest are among them, and their double distances decide.
-constexpr std::uint32_t kExtra = 3;            // list slots beyond K, room for near-ties
-constexpr std::uint32_t kExtraTied = 11;       // the same where near-ties are common (see widen_if_tied)
-constexpr std::uint32_t kMaxList = 64;         // K + kExtra at most; larger K uses the portable code
 constexpr float kListMargin = 1.0f + 8e-6f;    // relative, far above the float error of ~3e-7
 constexpr float kListFloor = 1e-30f;           // m^2; below this float underflow is no longer negligible
 
