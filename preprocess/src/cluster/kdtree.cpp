@@ -320,9 +320,10 @@ constexpr std::uint32_t kMaxList = 64;         // K + kExtra at most; larger K u
 
 #ifdef PSA_HAVE_AVX512_KERNEL
 // GCC 12's own intrinsics (_mm512_max_ps, _mm512_reduce_max_ps) start from _mm512_undefined_ps(), which its
-// -Wmaybe-uninitialized reports as a use of an uninitialised value; a known false positive.
+// -W(maybe-)uninitialized reports as a use of an uninitialised value; a known false positive.
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
 // The AVX-512 kernel answers 16 queries of a leaf at once, one per lane. Each lane keeps its K + kExtra
 // nearest candidates sorted by float squared distance; a candidate point is inserted only if some lane has it
 // within its current threshold (the K-th float distance times 1 + 8e-6), which after the first few leaves
@@ -332,104 +333,183 @@ constexpr std::uint32_t kMaxList = 64;         // K + kExtra at most; larger K u
 constexpr float kListMargin = 1.0f + 8e-6f;    // relative, far above the float error of ~3e-7
 constexpr float kListFloor = 1e-30f;           // m^2; below this float underflow is no longer negligible
 
+// The lists of one chunk of queries, with what the width-independent driver (knn_leaf_simd) needs from them:
+//   reset(qx, qy, qz)  start a chunk (W query coordinates);   scan(X, Y, Z, begin, end)  offer points to the lists,
+//   true once every list is all zeros;   thresholds(th)  the lanes' thresholds;   bound()  the largest, as double;
+//   store(sv, sid)  the lists, slot-major ([slot][lane]).
 struct Avx512Block {
+  static constexpr std::uint32_t W = 16;
   __m512 qx, qy, qz;
   __m512 s[kMaxList];        // per lane: ascending float squared distances
   __m512i si[kMaxList];      // per lane: the tree slots of those distances
   __m512 th;                 // per lane: insertion threshold
   std::uint32_t KE = 0, K = 0;
-  std::uint32_t filled = 0;  // finite entries per list (the same in every lane: see avx512_scan)
+  std::uint32_t filled = 0;  // finite entries per list (the same in every lane: see scan)
   std::uint64_t queries = 0, fallbacks = 0;  // for widen_if_tied
+
+  __attribute__((target("avx512f"))) void reset(const float* x, const float* y, const float* z) {
+    qx = _mm512_loadu_ps(x), qy = _mm512_loadu_ps(y), qz = _mm512_loadu_ps(z);
+    const __m512 inf = _mm512_set1_ps(std::numeric_limits<float>::infinity());
+    for (std::uint32_t i = 0; i < KE; ++i) s[i] = inf, si[i] = _mm512_set1_epi32(-1);
+    th = inf;
+    filled = 0;
+  }
+  __attribute__((target("avx512f"))) bool scan(const float* X, const float* Y, const float* Z, std::uint32_t begin,
+                                               std::uint32_t end) {
+    const __m512 margin = _mm512_set1_ps(kListMargin), floor = _mm512_set1_ps(kListFloor);
+    const std::uint32_t last = KE - 1, kth = K - 1;
+    for (std::uint32_t j = begin; j < end; ++j) {
+      const __m512 dx = _mm512_sub_ps(qx, _mm512_set1_ps(X[j]));
+      const __m512 dy = _mm512_sub_ps(qy, _mm512_set1_ps(Y[j]));
+      const __m512 dz = _mm512_sub_ps(qz, _mm512_set1_ps(Z[j]));
+      const __m512 d = _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(dx, dx), _mm512_mul_ps(dy, dy)), _mm512_mul_ps(dz, dz));
+      if (!_mm512_cmp_ps_mask(d, th, _CMP_LE_OQ)) continue;
+      // Insertion from the back of the sorted lists: slot i takes s[i-1] where d is below it, d where d falls
+      // between s[i-1] and s[i], and keeps s[i] otherwise; the first slot where no lane's d is below s[i-1]
+      // ends it, as nothing in front moves. While the lists fill, every candidate enters every lane (anything
+      // beats the inf slots), so all lanes hold `filled` finite entries and the insertion starts there.
+      const __m512i dj = _mm512_set1_epi32(static_cast<int>(j));
+      const std::uint32_t start = std::min(filled, last);
+      filled += filled < KE;
+      __mmask16 lt = _mm512_cmp_ps_mask(d, s[start], _CMP_LT_OQ);
+      for (std::uint32_t i = start; lt; --i) {
+        __m512 v = _mm512_mask_blend_ps(lt, s[i], d);
+        __m512i vi = _mm512_mask_blend_epi32(lt, si[i], dj);
+        __mmask16 prev = 0;
+        if (i > 0) {
+          prev = _mm512_cmp_ps_mask(d, s[i - 1], _CMP_LT_OQ);
+          v = _mm512_mask_blend_ps(prev, v, s[i - 1]);
+          vi = _mm512_mask_blend_epi32(prev, vi, si[i - 1]);
+        }
+        s[i] = v, si[i] = vi;
+        // The threshold follows the k-th entry, taken from the register rather than the slot just stored, so
+        // the next candidate's test is not behind a store-to-load forward.
+        if (i == kth) th = _mm512_max_ps(_mm512_mul_ps(v, margin), floor);
+        lt = prev;
+      }
+      if (_mm512_cmp_ps_mask(s[last], _mm512_setzero_ps(), _CMP_EQ_OQ) == 0xFFFF) return true;
+    }
+    return false;
+  }
+  __attribute__((target("avx512f"))) void thresholds(float* out) const { _mm512_storeu_ps(out, th); }
+  __attribute__((target("avx512f"))) double bound() const { return double(_mm512_reduce_max_ps(th)); }
+  __attribute__((target("avx512f"))) void store(float (*sv)[W], std::uint32_t (*sid)[W]) const {
+    for (std::uint32_t i = 0; i < KE; ++i) _mm512_storeu_ps(sv[i], s[i]), _mm512_storeu_si512(sid[i], si[i]);
+  }
 };
 
-// Returns true once every lane's list is all zeros (exact duplicates): nothing can change any more, and the
-// caller stops (each query then goes to the portable fallback, which stops early on duplicates too).
-__attribute__((target("avx512f"))) inline bool avx512_scan(Avx512Block& b, const float* X, const float* Y,
-                                                          const float* Z, std::uint32_t begin, std::uint32_t end) {
-  const __m512 margin = _mm512_set1_ps(kListMargin), floor = _mm512_set1_ps(kListFloor);
-  const std::uint32_t last = b.KE - 1, kth = b.K - 1;
-  for (std::uint32_t j = begin; j < end; ++j) {
-    const __m512 dx = _mm512_sub_ps(b.qx, _mm512_set1_ps(X[j]));
-    const __m512 dy = _mm512_sub_ps(b.qy, _mm512_set1_ps(Y[j]));
-    const __m512 dz = _mm512_sub_ps(b.qz, _mm512_set1_ps(Z[j]));
-    const __m512 d = _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(dx, dx), _mm512_mul_ps(dy, dy)), _mm512_mul_ps(dz, dz));
-    if (!_mm512_cmp_ps_mask(d, b.th, _CMP_LE_OQ)) continue;
-    // Insertion from the back of the sorted lists: level i takes s[i-1] where d is below it, d where d falls
-    // between s[i-1] and s[i], and keeps s[i] otherwise. The first level where no lane's d is below s[i-1] ends
-    // it, as nothing in front moves.
-    // While the lists fill, every candidate enters every lane (anything beats the inf slots), so all lanes hold
-    // `filled` finite entries and the insertion can start at slot `filled` instead of the back.
-    const __m512i dj = _mm512_set1_epi32(static_cast<int>(j));
-    const std::uint32_t start = std::min(b.filled, last);
-    b.filled += b.filled < b.KE;
-    __mmask16 lt = _mm512_cmp_ps_mask(d, b.s[start], _CMP_LT_OQ);
-    for (std::uint32_t i = start; lt; --i) {
-      __m512 v = _mm512_mask_blend_ps(lt, b.s[i], d);
-      __m512i vi = _mm512_mask_blend_epi32(lt, b.si[i], dj);
-      __mmask16 prev = 0;
-      if (i > 0) {
-        prev = _mm512_cmp_ps_mask(d, b.s[i - 1], _CMP_LT_OQ);
-        v = _mm512_mask_blend_ps(prev, v, b.s[i - 1]);
-        vi = _mm512_mask_blend_epi32(prev, vi, b.si[i - 1]);
-      }
-      b.s[i] = v, b.si[i] = vi;
-      // The threshold follows the k-th entry; taking it from the register, not from the slot just stored,
-      // keeps the next candidate's test off the store-to-load path. (An insertion that stops behind slot k - 1
-      // leaves it unchanged.)
-      if (i == kth) b.th = _mm512_max_ps(_mm512_mul_ps(v, margin), floor);
-      lt = prev;
-    }
-    if (_mm512_cmp_ps_mask(b.s[last], _mm512_setzero_ps(), _CMP_EQ_OQ) == 0xFFFF) return true;
+// The same lists with AVX2: 8 lanes, so a leaf of 16 is answered as two chunks of 8.
+struct Avx2Block {
+  static constexpr std::uint32_t W = 8;
+  __m256 qx, qy, qz;
+  __m256 s[kMaxList];
+  __m256i si[kMaxList];
+  __m256 th;
+  std::uint32_t KE = 0, K = 0;
+  std::uint32_t filled = 0;
+  std::uint64_t queries = 0, fallbacks = 0;
+
+  __attribute__((target("avx2"))) void reset(const float* x, const float* y, const float* z) {
+    qx = _mm256_loadu_ps(x), qy = _mm256_loadu_ps(y), qz = _mm256_loadu_ps(z);
+    const __m256 inf = _mm256_set1_ps(std::numeric_limits<float>::infinity());
+    for (std::uint32_t i = 0; i < KE; ++i) s[i] = inf, si[i] = _mm256_set1_epi32(-1);
+    th = inf;
+    filled = 0;
   }
-  return false;
-}
+  __attribute__((target("avx2"))) bool scan(const float* X, const float* Y, const float* Z, std::uint32_t begin,
+                                            std::uint32_t end) {
+    const __m256 margin = _mm256_set1_ps(kListMargin), floor = _mm256_set1_ps(kListFloor);
+    const std::uint32_t last = KE - 1, kth = K - 1;
+    for (std::uint32_t j = begin; j < end; ++j) {
+      const __m256 dx = _mm256_sub_ps(qx, _mm256_set1_ps(X[j]));
+      const __m256 dy = _mm256_sub_ps(qy, _mm256_set1_ps(Y[j]));
+      const __m256 dz = _mm256_sub_ps(qz, _mm256_set1_ps(Z[j]));
+      const __m256 d = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)), _mm256_mul_ps(dz, dz));
+      if (!_mm256_movemask_ps(_mm256_cmp_ps(d, th, _CMP_LE_OQ))) continue;
+      const __m256 dj = _mm256_castsi256_ps(_mm256_set1_epi32(static_cast<int>(j)));
+      const std::uint32_t start = std::min(filled, last);
+      filled += filled < KE;
+      __m256 lt = _mm256_cmp_ps(d, s[start], _CMP_LT_OQ);
+      for (std::uint32_t i = start; _mm256_movemask_ps(lt); --i) {
+        __m256 v = _mm256_blendv_ps(s[i], d, lt);
+        __m256 vi = _mm256_blendv_ps(_mm256_castsi256_ps(si[i]), dj, lt);
+        __m256 prev = _mm256_setzero_ps();
+        if (i > 0) {
+          prev = _mm256_cmp_ps(d, s[i - 1], _CMP_LT_OQ);
+          v = _mm256_blendv_ps(v, s[i - 1], prev);
+          vi = _mm256_blendv_ps(vi, _mm256_castsi256_ps(si[i - 1]), prev);
+        }
+        s[i] = v, si[i] = _mm256_castps_si256(vi);
+        if (i == kth) th = _mm256_max_ps(_mm256_mul_ps(v, margin), floor);
+        lt = prev;
+      }
+      if (_mm256_movemask_ps(_mm256_cmp_ps(s[last], _mm256_setzero_ps(), _CMP_EQ_OQ)) == 0xFF) return true;
+    }
+    return false;
+  }
+  __attribute__((target("avx2"))) void thresholds(float* out) const { _mm256_storeu_ps(out, th); }
+  __attribute__((target("avx2"))) double bound() const {
+    alignas(32) float v[8];
+    _mm256_store_ps(v, th);
+    return double(*std::max_element(v, v + 8));
+  }
+  __attribute__((target("avx2"))) void store(float (*sv)[W], std::uint32_t (*sid)[W]) const {
+    for (std::uint32_t i = 0; i < KE; ++i)
+      _mm256_storeu_ps(sv[i], s[i]), _mm256_storeu_si256(reinterpret_cast<__m256i*>(sid[i]), si[i]);
+  }
+};
 
 // The float pruning bound for box distances: a box whose float distance exceeds it is, despite float error,
 // further than R (which is itself above every lane's threshold), so none of its points could pass a threshold.
 inline float prune_bound(double R) { return static_cast<float>(R * KdTree3::kFloatPruneMargin); }
 
-__attribute__((target("avx512f"))) void knn_leaf_avx512(const KdTree3& t, std::size_t li, std::uint32_t K,
-                                                        KnnScratch& sc, Avx512Block& b, const KnnOutput& out) {
+// Answers the queries of leaf `li` in chunks of Block::W, one per lane: the chunk's own leaf first, then a climb
+// over its ancestors searching each sibling subtree (nearer child first, float box distances), until the
+// lanes' thresholds lie inside the ancestor's box. Then, per query, the exact double distances of its list
+// entries within the threshold decide the K nearest (or the portable code, if its list may have overflowed).
+// This part is scalar and the same for every width; the blocks' member functions hold the vector code.
+template <class Block>
+void knn_leaf_simd(const KdTree3& t, std::size_t li, std::uint32_t K, KnnScratch& sc, Block& b,
+                   const KnnOutput& out) {
+  constexpr std::uint32_t W = Block::W;
   const auto& nodes = t.nodes();
   const float *X = t.x().data(), *Y = t.y().data(), *Z = t.z().data();
   const KdTree3::Node& L = nodes[li];
   b.K = K;
   DistanceNodeStack stack;
-  const __m512 inf = _mm512_set1_ps(std::numeric_limits<float>::infinity());
-  for (std::uint32_t c0 = L.begin; c0 < L.end; c0 += 16) {
-    const std::uint32_t nq = std::min<std::uint32_t>(16, L.end - c0);
-    alignas(64) float qx[16], qy[16], qz[16];
-    for (std::uint32_t a = 0; a < 16; ++a) {
+  for (std::uint32_t c0 = L.begin; c0 < L.end; c0 += W) {
+    const std::uint32_t nq = std::min<std::uint32_t>(W, L.end - c0);
+    alignas(64) float qx[W], qy[W], qz[W], th[W];
+    // The query box: the leaf's, or the chunk's own where the leaf has more points than lanes.
+    KdTree3::FloatBox qbox = KdTree3::float_box(L);
+    if (L.end - L.begin > W) qbox = KdTree3::float_box(X[c0], Y[c0], Z[c0]);
+    for (std::uint32_t a = 0; a < W; ++a) {
       const std::uint32_t p = c0 + (a < nq ? a : 0);  // spare lanes repeat the first query
       qx[a] = X[p], qy[a] = Y[p], qz[a] = Z[p];
+      if (L.end - L.begin > W) {
+        const float c[3] = {X[p], Y[p], Z[p]};
+        for (int k = 0; k < 3; ++k) qbox.lo[k] = std::min(qbox.lo[k], c[k]), qbox.hi[k] = std::max(qbox.hi[k], c[k]);
+      }
     }
-    b.qx = _mm512_load_ps(qx), b.qy = _mm512_load_ps(qy), b.qz = _mm512_load_ps(qz);
-    for (std::uint32_t i = 0; i < b.KE; ++i) b.s[i] = inf, b.si[i] = _mm512_set1_epi32(-1);
-    b.th = inf;
-    b.filled = 0;
+    b.reset(qx, qy, qz);
     // The pruning bound is the largest lane threshold, widened by 1e-6 so that a box further away than it holds
     // no point whose float distance could still pass a threshold.
-    auto bound = [&b]() __attribute__((target("avx512f"))) { return double(_mm512_reduce_max_ps(b.th)) * (1 + 1e-6); };
-    bool saturated = avx512_scan(b, X, Y, Z, L.begin, L.end);
-    double R = bound();
+    bool saturated = b.scan(X, Y, Z, L.begin, L.end);
+    double R = b.bound() * (1 + 1e-6);
     float Rf = prune_bound(R);
-    const KdTree3::FloatBox Lbox = KdTree3::float_box(L);
-
-    alignas(64) float th[16];
     auto from = static_cast<std::int32_t>(li);
     for (std::int32_t up = L.parent; up >= 0 && !saturated; from = up, up = nodes[up].parent) {
       const KdTree3::Node& A = nodes[from];
-      _mm512_store_ps(th, b.th);
+      b.thresholds(th);
       bool enclosed = true;
       for (std::uint32_t a = 0; a < nq && enclosed; ++a) {
         const double in = KdTree3::inner_dist(A, qx[a], qy[a], qz[a]);
         enclosed = in * in >= double(th[a]) * (1 + 1e-6);
       }
       if (enclosed) break;
-      // Depth-first over the sibling subtree, nearer child first.
       const std::int32_t sibling = nodes[up].left == from ? nodes[up].right : nodes[up].left;
       stack.clear();
-      stack.push_back(sibling, KdTree3::box_dist2_float(nodes[sibling], Lbox));
+      stack.push_back(sibling, KdTree3::box_dist2_float(nodes[sibling], qbox));
       while (!stack.empty()) {
         const std::int32_t id = stack.top_node();
         const float d = stack.top_distance();
@@ -437,21 +517,20 @@ __attribute__((target("avx512f"))) void knn_leaf_avx512(const KdTree3& t, std::s
         if (d > Rf) continue;
         const KdTree3::Node& nd = nodes[id];
         if (nd.leaf()) {
-          saturated = avx512_scan(b, X, Y, Z, nd.begin, nd.end);
+          saturated = b.scan(X, Y, Z, nd.begin, nd.end);
           if (saturated) break;
-          R = bound();
+          R = b.bound() * (1 + 1e-6);
           Rf = prune_bound(R);
           continue;
         }
-        stack.push_children_nearer_first(nd, KdTree3::box_dist2_float(nodes[nd.left], Lbox),
-                                         KdTree3::box_dist2_float(nodes[nd.right], Lbox));
+        stack.push_children_nearer_first(nd, KdTree3::box_dist2_float(nodes[nd.left], qbox),
+                                         KdTree3::box_dist2_float(nodes[nd.right], qbox));
       }
     }
-    // Per query: exact double distances of the list entries within the threshold, the K smallest of them.
-    alignas(64) float sv[kMaxList][16];
-    alignas(64) std::uint32_t sid[kMaxList][16];
-    for (std::uint32_t i = 0; i < b.KE; ++i) _mm512_store_ps(sv[i], b.s[i]), _mm512_store_si512(sid[i], b.si[i]);
-    _mm512_store_ps(th, b.th);
+    alignas(64) float sv[kMaxList][W];
+    alignas(64) std::uint32_t sid[kMaxList][W];
+    b.store(sv, sid);
+    b.thresholds(th);
     sc.out_d.resize(K), sc.out_i.resize(K);
     for (std::uint32_t a = 0; a < nq; ++a) {
       const float tf = th[a];
@@ -473,141 +552,6 @@ __attribute__((target("avx512f"))) void knn_leaf_avx512(const KdTree3& t, std::s
         cd[p] = d, ci[p] = j;
       }
       std::reverse(cd, cd + K), std::reverse(ci, ci + K);  // descending: a max-heap
-      out.store(c0 + a, cd, ci);
-    }
-  }
-}
-
-// The same kernel with AVX2: 8 lanes, so a leaf of 16 is answered as two chunks of 8, each searched with the
-// bounding box of its own 8 queries (tighter than the leaf's).
-struct Avx2Block {
-  __m256 qx, qy, qz;
-  __m256 s[kMaxList];
-  __m256i si[kMaxList];
-  __m256 th;
-  std::uint32_t KE = 0, K = 0;
-  std::uint32_t filled = 0;  // finite entries per list (the same in every lane: see avx512_scan)
-  std::uint64_t queries = 0, fallbacks = 0;  // for widen_if_tied
-};
-
-__attribute__((target("avx2"))) inline bool avx2_scan(Avx2Block& b, const float* X, const float* Y, const float* Z,
-                                                      std::uint32_t begin, std::uint32_t end) {
-  const __m256 margin = _mm256_set1_ps(kListMargin), floor = _mm256_set1_ps(kListFloor);
-  const std::uint32_t last = b.KE - 1;
-  for (std::uint32_t j = begin; j < end; ++j) {
-    const __m256 dx = _mm256_sub_ps(b.qx, _mm256_set1_ps(X[j]));
-    const __m256 dy = _mm256_sub_ps(b.qy, _mm256_set1_ps(Y[j]));
-    const __m256 dz = _mm256_sub_ps(b.qz, _mm256_set1_ps(Z[j]));
-    const __m256 d = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)), _mm256_mul_ps(dz, dz));
-    if (!_mm256_movemask_ps(_mm256_cmp_ps(d, b.th, _CMP_LE_OQ))) continue;
-    const __m256 dj = _mm256_castsi256_ps(_mm256_set1_epi32(static_cast<int>(j)));
-    const std::uint32_t start = std::min(b.filled, last);
-    b.filled += b.filled < b.KE;
-    __m256 lt = _mm256_cmp_ps(d, b.s[start], _CMP_LT_OQ);
-    for (std::uint32_t i = start; _mm256_movemask_ps(lt); --i) {
-      __m256 v = _mm256_blendv_ps(b.s[i], d, lt);
-      __m256 vi = _mm256_blendv_ps(_mm256_castsi256_ps(b.si[i]), dj, lt);
-      __m256 prev = _mm256_setzero_ps();
-      if (i > 0) {
-        prev = _mm256_cmp_ps(d, b.s[i - 1], _CMP_LT_OQ);
-        v = _mm256_blendv_ps(v, b.s[i - 1], prev);
-        vi = _mm256_blendv_ps(vi, _mm256_castsi256_ps(b.si[i - 1]), prev);
-      }
-      b.s[i] = v, b.si[i] = _mm256_castps_si256(vi);
-      lt = prev;
-    }
-    b.th = _mm256_max_ps(_mm256_mul_ps(b.s[b.K - 1], margin), floor);
-    if (_mm256_movemask_ps(_mm256_cmp_ps(b.s[last], _mm256_setzero_ps(), _CMP_EQ_OQ)) == 0xFF) return true;
-  }
-  return false;
-}
-
-__attribute__((target("avx2"))) void knn_leaf_avx2(const KdTree3& t, std::size_t li, std::uint32_t K, KnnScratch& sc,
-                                                   Avx2Block& b, const KnnOutput& out) {
-  const auto& nodes = t.nodes();
-  const float *X = t.x().data(), *Y = t.y().data(), *Z = t.z().data();
-  const KdTree3::Node& L = nodes[li];
-  b.K = K;
-  DistanceNodeStack stack;
-  const __m256 inf = _mm256_set1_ps(std::numeric_limits<float>::infinity());
-  for (std::uint32_t c0 = L.begin; c0 < L.end; c0 += 8) {
-    const std::uint32_t nq = std::min<std::uint32_t>(8, L.end - c0);
-    alignas(32) float qx[8], qy[8], qz[8];
-    KdTree3::FloatBox Qbox = KdTree3::float_box(X[c0], Y[c0], Z[c0]);
-    for (std::uint32_t a = 0; a < 8; ++a) {
-      const std::uint32_t p = c0 + (a < nq ? a : 0);  // spare lanes repeat the first query
-      qx[a] = X[p], qy[a] = Y[p], qz[a] = Z[p];
-      const float c[3] = {X[p], Y[p], Z[p]};
-      for (int k = 0; k < 3; ++k) Qbox.lo[k] = std::min(Qbox.lo[k], c[k]), Qbox.hi[k] = std::max(Qbox.hi[k], c[k]);
-    }
-    b.qx = _mm256_load_ps(qx), b.qy = _mm256_load_ps(qy), b.qz = _mm256_load_ps(qz);
-    for (std::uint32_t i = 0; i < b.KE; ++i) b.s[i] = inf, b.si[i] = _mm256_set1_epi32(-1);
-    b.th = inf;
-    b.filled = 0;
-    alignas(32) float th[8];
-    auto bound = [&b, &th]() __attribute__((target("avx2"))) {
-      _mm256_store_ps(th, b.th);
-      return double(*std::max_element(th, th + 8)) * (1 + 1e-6);
-    };
-    bool saturated = avx2_scan(b, X, Y, Z, L.begin, L.end);
-    double R = bound();
-    float Rf = prune_bound(R);
-    auto from = static_cast<std::int32_t>(li);
-    for (std::int32_t up = L.parent; up >= 0 && !saturated; from = up, up = nodes[up].parent) {
-      const KdTree3::Node& A = nodes[from];
-      _mm256_store_ps(th, b.th);
-      bool enclosed = true;
-      for (std::uint32_t a = 0; a < nq && enclosed; ++a) {
-        const double in = KdTree3::inner_dist(A, qx[a], qy[a], qz[a]);
-        enclosed = in * in >= double(th[a]) * (1 + 1e-6);
-      }
-      if (enclosed) break;
-      const std::int32_t sibling = nodes[up].left == from ? nodes[up].right : nodes[up].left;
-      stack.clear();
-      stack.push_back(sibling, KdTree3::box_dist2_float(nodes[sibling], Qbox));
-      while (!stack.empty()) {
-        const std::int32_t id = stack.top_node();
-        const float d = stack.top_distance();
-        stack.pop_back();
-        if (d > Rf) continue;
-        const KdTree3::Node& nd = nodes[id];
-        if (nd.leaf()) {
-          saturated = avx2_scan(b, X, Y, Z, nd.begin, nd.end);
-          if (saturated) break;
-          R = bound();
-          Rf = prune_bound(R);
-          continue;
-        }
-        stack.push_children_nearer_first(nd, KdTree3::box_dist2_float(nodes[nd.left], Qbox),
-                                         KdTree3::box_dist2_float(nodes[nd.right], Qbox));
-      }
-    }
-    alignas(32) float sv[kMaxList][8];
-    alignas(32) std::uint32_t sid[kMaxList][8];
-    for (std::uint32_t i = 0; i < b.KE; ++i)
-      _mm256_store_ps(sv[i], b.s[i]), _mm256_store_si256(reinterpret_cast<__m256i*>(sid[i]), b.si[i]);
-    _mm256_store_ps(th, b.th);
-    sc.out_d.resize(K), sc.out_i.resize(K);
-    for (std::uint32_t a = 0; a < nq; ++a) {
-      const float tf = th[a];
-      ++b.queries;
-      if (!(sv[b.KE - 1][a] > tf)) {
-        ++b.fallbacks;
-        knn_block_portable(t, li, c0 + a, 1, K, sc, sc.out_d.data(), sc.out_i.data());
-        out.store(c0 + a, sc.out_d.data(), sc.out_i.data());
-        continue;
-      }
-      double cd[kMaxList];
-      std::uint32_t ci[kMaxList];
-      std::uint32_t m = 0;
-      for (std::uint32_t i = 0; i < b.KE && sv[i][a] <= tf; ++i) {
-        const std::uint32_t j = sid[i][a];
-        const double d = squared_distance(qx[a], qy[a], qz[a], X[j], Y[j], Z[j]);
-        std::uint32_t p = m++;
-        while (p > 0 && cd[p - 1] > d) cd[p] = cd[p - 1], ci[p] = ci[p - 1], --p;
-        cd[p] = d, ci[p] = j;
-      }
-      std::reverse(cd, cd + K), std::reverse(ci, ci + K);
       out.store(c0 + a, cd, ci);
     }
   }
@@ -672,12 +616,12 @@ void knn_all_leaves(const KdTree3& t, KdTree3::KnnKernel kernel, const KnnOutput
     if (!L.leaf()) continue;
 #ifdef PSA_HAVE_AVX512_KERNEL
     if (kernel == Kernel::avx512) {
-      knn_leaf_avx512(t, li, K, sc, *block512, out);
+      knn_leaf_simd(t, li, K, sc, *block512, out);
       widen_if_tied(*block512);
       continue;
     }
     if (kernel == Kernel::avx2) {
-      knn_leaf_avx2(t, li, K, sc, *block256, out);
+      knn_leaf_simd(t, li, K, sc, *block256, out);
       widen_if_tied(*block256);
       continue;
     }
