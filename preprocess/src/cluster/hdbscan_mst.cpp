@@ -75,13 +75,6 @@ struct MstLanes {
   std::uint32_t component = 0;
 };
 
-// A float weight above this is certainly >= w (float error ~3e-7 relative, far inside the margin); inf where
-// float underflow or overflow could matter, so that nothing is filtered there.
-inline float weight_filter(double w) {
-  return (w < 1e-30 || !(w < 1e38)) ? std::numeric_limits<float>::infinity()
-                                    : static_cast<float>(w * KdTree3::kFloatPruneMargin);
-}
-
 // GCC 12's intrinsics start from _mm512_undefined_ps(), which -Wmaybe-uninitialized reports (a false positive).
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
@@ -95,7 +88,7 @@ __attribute__((target("avx512f"))) void mst_scan_leaf_avx512(const MstLanes& q, 
   const __m512 qx = _mm512_load_ps(q.x), qy = _mm512_load_ps(q.y), qz = _mm512_load_ps(q.z);
   const __m512 qc = _mm512_load_ps(q.core);
   const auto valid = static_cast<__mmask16>((1u << q.count) - 1u);
-  __m512 filter = _mm512_set1_ps(weight_filter(bc.w));
+  __m512 filter = _mm512_set1_ps(KdTree3::float_bound(bc.w));
   for (std::uint32_t i = begin; i < end; ++i) {
     if (comp[i] == q.component) continue;
     const __m512 dx = _mm512_sub_ps(qx, _mm512_set1_ps(X[i]));
@@ -110,7 +103,7 @@ __attribute__((target("avx512f"))) void mst_scan_leaf_avx512(const MstLanes& q, 
       const double wd = std::max({core2[s], core2[i], squared_distance(X[s], Y[s], Z[s], X[i], Y[i], Z[i])});
       if (wd < bc.w) {
         bc = {wd, s, i};
-        filter = _mm512_set1_ps(weight_filter(bc.w));
+        filter = _mm512_set1_ps(KdTree3::float_bound(bc.w));
       }
     }
   }
@@ -179,11 +172,6 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
                                                                                 // outside its component (first)
   NodeStack probe, query_stack;
   DistanceNodeStack fstack;
-  // A float box distance above this is certainly at least B (its float error is far inside the margin). Below
-  // 1e-30 m^2 float underflow could exceed the margin, so there the float test never prunes.
-  auto float_bound = [](double B) {
-    return B < 1e-30 ? std::numeric_limits<float>::infinity() : static_cast<float>(B * KdTree3::kFloatPruneMargin);
-  };
   std::vector<double> node_min_lower(nodes.size());  // per node: smallest lower[] of its points
   const bool approximate = params.approximate_mst;
   std::vector<double> stale_bound(nodes.size(), kInf);  // approximate mode only: per leaf, bound from past rounds
@@ -270,7 +258,7 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
           if (node_comp[id] == c) continue;
           // Float box distances are pruned against the bound widened by their error margin.
           const double B = std::min(bc.w, cap);
-          if (std::max(lower[q], node_min_core[id]) >= B || box > float_bound(B)) continue;
+          if (std::max(lower[q], node_min_core[id]) >= B || box > KdTree3::float_bound(B)) continue;
           const auto& nd = nodes[id];
           if (nd.leaf()) {
             scan_leaf(nd);
@@ -397,7 +385,7 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
           fstack.pop_back();
           if (node_comp[id] == c) continue;
           const double Bn = std::min(bc.w, cap);
-          if (std::max(leaf_lb, node_min_core[id]) >= Bn || box > float_bound(Bn)) continue;
+          if (std::max(leaf_lb, node_min_core[id]) >= Bn || box > KdTree3::float_bound(Bn)) continue;
           const auto& nd = nodes[id];
           if (nd.leaf()) {
             scan_leaf(id);

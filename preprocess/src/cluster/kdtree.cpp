@@ -459,10 +459,6 @@ struct Avx2Block {
   }
 };
 
-// The float pruning bound for box distances: a box whose float distance exceeds it is, despite float error,
-// further than R (which is itself above every lane's threshold), so none of its points could pass a threshold.
-inline float prune_bound(double R) { return static_cast<float>(R * KdTree3::kFloatPruneMargin); }
-
 // Answers the queries of leaf `li` in chunks of Block::W, one per lane: the chunk's own leaf first, then a climb
 // over its ancestors searching each sibling subtree (nearer child first, float box distances), until the
 // lanes' thresholds lie inside the ancestor's box. Then, per query, the exact double distances of its list
@@ -492,11 +488,11 @@ void knn_leaf_simd(const KdTree3& t, std::size_t li, std::uint32_t K, KnnScratch
       }
     }
     b.reset(qx, qy, qz);
-    // The pruning bound is the largest lane threshold, widened by 1e-6 so that a box further away than it holds
-    // no point whose float distance could still pass a threshold.
+    // The pruning bound R is the largest lane threshold, widened by 1e-6; a box whose float distance exceeds
+    // float_bound(R) holds no point whose float distance could still pass a threshold.
     bool saturated = b.scan(X, Y, Z, L.begin, L.end);
     double R = b.bound() * (1 + 1e-6);
-    float Rf = prune_bound(R);
+    float Rf = KdTree3::float_bound(R);
     auto from = static_cast<std::int32_t>(li);
     for (std::int32_t up = L.parent; up >= 0 && !saturated; from = up, up = nodes[up].parent) {
       const KdTree3::Node& A = nodes[from];
@@ -520,7 +516,7 @@ void knn_leaf_simd(const KdTree3& t, std::size_t li, std::uint32_t K, KnnScratch
           saturated = b.scan(X, Y, Z, nd.begin, nd.end);
           if (saturated) break;
           R = b.bound() * (1 + 1e-6);
-          Rf = prune_bound(R);
+          Rf = KdTree3::float_bound(R);
           continue;
         }
         stack.push_children_nearer_first(nd, KdTree3::box_dist2_float(nodes[nd.left], qbox),

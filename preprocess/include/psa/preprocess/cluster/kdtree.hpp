@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -109,6 +110,13 @@ class KdTree3 {
 #endif
   }
   static constexpr double kFloatPruneMargin = 1 + 4e-6;
+  // The float bound for such tests: a float value (box distance, or a weight from float distances) above it is
+  // certainly above the exact bound b. +inf below 1e-30 and above 1e38, where float underflow or overflow could
+  // exceed the margin: there the float test never prunes.
+  static float float_bound(double b) {
+    return (b < 1e-30 || !(b < 1e38)) ? std::numeric_limits<float>::infinity()
+                                      : static_cast<float>(b * kFloatPruneMargin);
+  }
 
   // Squared distance from a point to a node's box.
   static double box_dist2(const Node& nd, double px, double py, double pz) {
