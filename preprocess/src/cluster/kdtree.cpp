@@ -120,18 +120,12 @@ std::int32_t KdTree3::build(BuildPoint* pts, std::uint64_t* keys, std::uint64_t*
       select_kth(keys + begin, tmp + begin, end - begin, mid);
       // Place the points in their new order and take the two children's boxes on the way.
       auto place = [&](std::uint32_t from, std::uint32_t to) {
-        float lo0 = std::numeric_limits<float>::max(), lo1 = lo0, lo2 = lo0;
-        float hi0 = std::numeric_limits<float>::lowest(), hi1 = hi0, hi2 = hi0;
+        Box b;
         for (std::uint32_t k = from; k < to; ++k) {
           const auto i = static_cast<std::uint32_t>(keys[k]);
-          const float x = xyz[3 * std::size_t{i}], y = xyz[3 * std::size_t{i} + 1], z = xyz[3 * std::size_t{i} + 2];
-          pts[k] = {{x, y, z}, i};
-          lo0 = std::min(lo0, x), hi0 = std::max(hi0, x);
-          lo1 = std::min(lo1, y), hi1 = std::max(hi1, y);
-          lo2 = std::min(lo2, z), hi2 = std::max(hi2, z);
+          pts[k] = {{xyz[3 * std::size_t{i}], xyz[3 * std::size_t{i} + 1], xyz[3 * std::size_t{i} + 2]}, i};
+          b.add(pts[k].c);
         }
-        Box b;
-        b.lo[0] = lo0, b.lo[1] = lo1, b.lo[2] = lo2, b.hi[0] = hi0, b.hi[1] = hi1, b.hi[2] = hi2;
         return b;
       };
       const Box lbox = place(begin, begin + mid), rbox = place(begin + mid, end);

@@ -37,8 +37,8 @@ class KdTree3 {
   const std::vector<float>& z() const { return z_; }
   const std::vector<std::uint32_t>& index() const { return index_; }
 
-  // Which implementation all_knn uses. Both give the same distances bit for bit (the SIMD one filters in float
-  // with a proven margin and finishes in double); only the speed differs.
+  // Which implementation all_knn uses. All give the same distances bit for bit (the SIMD ones filter in float
+  // with a proven margin and finish in double); only the speed differs.
   enum class KnnKernel {
     automatic,  // AVX-512 when the CPU has it, else AVX2, else portable
     portable,   // scalar code, any CPU
