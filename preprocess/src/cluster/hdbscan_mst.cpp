@@ -245,29 +245,22 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
       const std::int32_t leaf = leaf_of[q];
       if (node_comp[leaf] != c) scan_leaf(nodes[leaf]);
       const KdTree3::FloatBox qbox = KdTree3::float_box(X[q], Y[q], Z[q]);
-      for (std::int32_t from = leaf, up = nodes[leaf].parent; up >= 0; from = up, up = nodes[up].parent) {
-        const double in = KdTree3::inner_dist(nodes[from], qx, qy, qz);
-        if (in * in >= std::min(bc.w, cap)) break;
-        const std::int32_t sibling = nodes[up].left == from ? nodes[up].right : nodes[up].left;
-        fstack.clear();
-        fstack.push_back(sibling, KdTree3::box_dist2_float(nodes[sibling], qbox));
-        while (!fstack.empty()) {
-          const std::int32_t id = fstack.top_node();
-          const float box = fstack.top_distance();
-          fstack.pop_back();
-          if (node_comp[id] == c) continue;
-          // Float box distances are pruned against the bound widened by their error margin.
-          const double B = std::min(bc.w, cap);
-          if (std::max(lower[q], node_min_core[id]) >= B || box > KdTree3::float_bound(B)) continue;
-          const auto& nd = nodes[id];
-          if (nd.leaf()) {
-            scan_leaf(nd);
-            continue;
-          }
-          fstack.push_children_nearer_first(nd, KdTree3::box_dist2_float(nodes[nd.left], qbox),
-                                            KdTree3::box_dist2_float(nodes[nd.right], qbox));
-        }
-      }
+      climb_from_leaf(
+          nodes, leaf, qbox, fstack,
+          [&](const KdTree3::Node& A) {
+            const double in = KdTree3::inner_dist(A, qx, qy, qz);
+            return in * in >= std::min(bc.w, cap);
+          },
+          [&](std::int32_t id, float box) {
+            if (node_comp[id] == c) return true;
+            // Float box distances are pruned against the bound widened by their error margin.
+            const double B = std::min(bc.w, cap);
+            return std::max(lower[q], node_min_core[id]) >= B || box > KdTree3::float_bound(B);
+          },
+          [&](std::int32_t id) {
+            scan_leaf(nodes[id]);
+            return false;
+          });
       lower[q] = std::max(lower[q], std::min(bc.w, cap));
     };
     // Whole query subtrees are skipped first: a subtree of one component c is dropped when the smallest lower
@@ -367,34 +360,25 @@ HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& para
       // As for single points: climb from the leaf, searching sibling subtrees, until every active query's
       // ball of the current bound lies inside the ancestor's box. (The leaf itself is all component c.)
       const KdTree3::FloatBox Lbox = KdTree3::float_box(L);
-      for (std::int32_t from = li, up = L.parent; up >= 0; from = up, up = nodes[up].parent) {
-        const double B = std::min(bc.w, cap);
-        bool enclosed = true;
-        for (std::size_t a = 0; a < active.size() && enclosed; ++a) {
-          const std::uint32_t q = active[a];
-          const double in = KdTree3::inner_dist(nodes[from], X[q], Y[q], Z[q]);
-          enclosed = in * in >= B;
-        }
-        if (enclosed) break;
-        const std::int32_t sibling = nodes[up].left == from ? nodes[up].right : nodes[up].left;
-        fstack.clear();
-        fstack.push_back(sibling, KdTree3::box_dist2_float(nodes[sibling], Lbox));
-        while (!fstack.empty()) {
-          const std::int32_t id = fstack.top_node();
-          const float box = fstack.top_distance();
-          fstack.pop_back();
-          if (node_comp[id] == c) continue;
-          const double Bn = std::min(bc.w, cap);
-          if (std::max(leaf_lb, node_min_core[id]) >= Bn || box > KdTree3::float_bound(Bn)) continue;
-          const auto& nd = nodes[id];
-          if (nd.leaf()) {
+      climb_from_leaf(
+          nodes, li, Lbox, fstack,
+          [&](const KdTree3::Node& A) {
+            const double B = std::min(bc.w, cap);
+            for (const std::uint32_t q : active) {
+              const double in = KdTree3::inner_dist(A, X[q], Y[q], Z[q]);
+              if (in * in < B) return false;
+            }
+            return true;
+          },
+          [&](std::int32_t id, float box) {
+            if (node_comp[id] == c) return true;
+            const double B = std::min(bc.w, cap);
+            return std::max(leaf_lb, node_min_core[id]) >= B || box > KdTree3::float_bound(B);
+          },
+          [&](std::int32_t id) {
             scan_leaf(id);
-            continue;
-          }
-          fstack.push_children_nearer_first(nd, KdTree3::box_dist2_float(nodes[nd.left], Lbox),
-                                            KdTree3::box_dist2_float(nodes[nd.right], Lbox));
-        }
-      }
+            return false;
+          });
       for (std::uint32_t q : active) lower[q] = std::max(lower[q], std::min(bc.w, cap));
     }
     if (approximate) {

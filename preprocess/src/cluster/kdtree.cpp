@@ -484,39 +484,27 @@ void knn_leaf_simd(const KdTree3& t, std::size_t li, std::uint32_t K, KnnScratch
     b.reset(qx, qy, qz);
     // The pruning bound R is the largest lane threshold, widened by 1e-6; a box whose float distance exceeds
     // float_bound(R) holds no point whose float distance could still pass a threshold.
-    bool saturated = b.scan(X, Y, Z, L.begin, L.end);
+    const bool saturated = b.scan(X, Y, Z, L.begin, L.end);
     double R = b.bound() * (1 + 1e-6);
     float Rf = KdTree3::float_bound(R);
-    auto from = static_cast<std::int32_t>(li);
-    for (std::int32_t up = L.parent; up >= 0 && !saturated; from = up, up = nodes[up].parent) {
-      const KdTree3::Node& A = nodes[from];
-      b.thresholds(th);
-      bool enclosed = true;
-      for (std::uint32_t a = 0; a < nq && enclosed; ++a) {
-        const double in = KdTree3::inner_dist(A, qx[a], qy[a], qz[a]);
-        enclosed = in * in >= double(th[a]) * (1 + 1e-6);
-      }
-      if (enclosed) break;
-      const std::int32_t sibling = nodes[up].left == from ? nodes[up].right : nodes[up].left;
-      stack.clear();
-      stack.push_back(sibling, KdTree3::box_dist2_float(nodes[sibling], qbox));
-      while (!stack.empty()) {
-        const std::int32_t id = stack.top_node();
-        const float d = stack.top_distance();
-        stack.pop_back();
-        if (d > Rf) continue;
-        const KdTree3::Node& nd = nodes[id];
-        if (nd.leaf()) {
-          saturated = b.scan(X, Y, Z, nd.begin, nd.end);
-          if (saturated) break;
-          R = b.bound() * (1 + 1e-6);
-          Rf = KdTree3::float_bound(R);
-          continue;
-        }
-        stack.push_children_nearer_first(nd, KdTree3::box_dist2_float(nodes[nd.left], qbox),
-                                         KdTree3::box_dist2_float(nodes[nd.right], qbox));
-      }
-    }
+    if (!saturated)
+      climb_from_leaf(
+          nodes, static_cast<std::int32_t>(li), qbox, stack,
+          [&](const KdTree3::Node& A) {
+            b.thresholds(th);
+            for (std::uint32_t a = 0; a < nq; ++a) {
+              const double in = KdTree3::inner_dist(A, qx[a], qy[a], qz[a]);
+              if (in * in < double(th[a]) * (1 + 1e-6)) return false;
+            }
+            return true;
+          },
+          [&](std::int32_t, float box) { return box > Rf; },
+          [&](std::int32_t id) {
+            if (b.scan(X, Y, Z, nodes[id].begin, nodes[id].end)) return true;  // saturated: nothing can change
+            R = b.bound() * (1 + 1e-6);
+            Rf = KdTree3::float_bound(R);
+            return false;
+          });
     alignas(64) float sv[kMaxList][W];
     alignas(64) std::uint32_t sid[kMaxList][W];
     b.store(sv, sid);

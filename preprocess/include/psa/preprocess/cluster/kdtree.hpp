@@ -189,6 +189,34 @@ class DistanceNodeStack {
   std::size_t size_ = 0;
 };
 
+// The search walk shared by the kNN and the MST: from leaf `leaf` up through its ancestors; at each, stop if
+// enclosed(ancestor) (the query's bound lies inside its box, so nothing outside can matter), else walk the
+// sibling subtree depth-first, nearer child first, by float box distance to `qbox`. skip(node, box distance)
+// prunes a node; visit(leaf) scans one and returns true to end the whole walk.
+template <class Enclosed, class Skip, class Visit>
+void climb_from_leaf(const std::vector<KdTree3::Node>& nodes, std::int32_t leaf, const KdTree3::FloatBox& qbox,
+                     DistanceNodeStack& stack, Enclosed&& enclosed, Skip&& skip, Visit&& visit) {
+  for (std::int32_t from = leaf, up = nodes[leaf].parent; up >= 0; from = up, up = nodes[up].parent) {
+    if (enclosed(nodes[from])) return;
+    const std::int32_t sibling = nodes[up].left == from ? nodes[up].right : nodes[up].left;
+    stack.clear();
+    stack.push_back(sibling, KdTree3::box_dist2_float(nodes[sibling], qbox));
+    while (!stack.empty()) {
+      const std::int32_t id = stack.top_node();
+      const float box = stack.top_distance();
+      stack.pop_back();
+      if (skip(id, box)) continue;
+      const KdTree3::Node& nd = nodes[id];
+      if (nd.leaf()) {
+        if (visit(id)) return;
+        continue;
+      }
+      stack.push_children_nearer_first(nd, KdTree3::box_dist2_float(nodes[nd.left], qbox),
+                                       KdTree3::box_dist2_float(nodes[nd.right], qbox));
+    }
+  }
+}
+
 // Depth-first traversal helper: pushes a node's children so that the nearer one (smaller bound) pops first.
 template <class Stack>
 void push_children_nearer_first(Stack& stack, const KdTree3::Node& nd, double d_left, double d_right) {
