@@ -8,6 +8,11 @@ target_include_directories(psa_trainer PUBLIC include)
 # psa_data (frame readers) and psa_augment (views) carry no PCL/CGAL/OpenCV either, so the trainer stays buildable
 # against a CUDA libtorch with only Eigen, yaml-cpp and nlohmann-json besides.
 target_link_libraries(psa_trainer PUBLIC psa_common psa_data psa_augment torch)
+# at::parallel_for is a header template whose OpenMP body is only compiled in when _OPENMP is defined: without
+# -fopenmp every parallel loop of ours (convolution tasks, kernel-map lookups, pooling) silently ran on one
+# thread, while libtorch's own operators used both cores. libtorch links libgomp, so this is the same runtime.
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+target_link_libraries(psa_trainer PUBLIC OpenMP::OpenMP_CXX)
 
 # Benchmarks are plain programs printing numbers; they never run as tests.
 add_executable(bench_sparse_conv bench/bench_sparse_conv.cpp)

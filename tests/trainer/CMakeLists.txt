@@ -8,7 +8,9 @@ function(psa_add_torch_test name)
 endfunction()
 
 psa_add_torch_test(test_trainer_core SOURCES test_voxelize.cpp test_coordinates.cpp test_sparse_ops.cpp LIBS psa_trainer)
-psa_add_torch_test(test_trainer_conv SOURCES test_sparse_conv.cpp LIBS psa_trainer)
+psa_add_torch_test(test_trainer_conv SOURCES test_sparse_conv.cpp test_row_gemm.cpp LIBS psa_trainer)
+# The row kernels are private to psa_trainer; their test reaches the header directly.
+target_include_directories(test_trainer_conv PRIVATE ${PROJECT_SOURCE_DIR}/trainer/src)
 psa_add_torch_test(test_trainer_model SOURCES test_minkunet.cpp LIBS psa_trainer)
 
 # Sub-areas (each with its own CMakeLists.txt).

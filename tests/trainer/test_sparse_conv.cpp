@@ -5,7 +5,10 @@
 #include <ATen/Parallel.h>
 #include <gtest/gtest.h>
 
+#include <array>
+#include <cstdio>
 #include <string>
+#include <vector>
 
 #include "psa/common/error.hpp"
 #include "psa/trainer/sparse_conv.hpp"
@@ -37,12 +40,28 @@ struct Engine {
   ComputeBackend backend;
   KernelMapMethod method;
   std::int64_t chunk_rows = 0;
-  EngineOptions options() const { return EngineOptions{method, backend, chunk_rows}; }
+  CpuGemm gemm = CpuGemm::blas;
+  EngineOptions options() const { return EngineOptions{method, backend, chunk_rows, gemm}; }
 };
 
-const Engine kEngines[] = {{ComputeBackend::cpu_kernels, KernelMapMethod::cpu_hash},
+bool fused_available() { return resolve_cpu_gemm(CpuGemm::automatic) == CpuGemm::fused; }
+
+// Every compute path; the fused AVX-512 kernels only where the CPU has them (said once on stderr otherwise).
+std::vector<Engine> engines() {
+  std::vector<Engine> e = {{ComputeBackend::cpu_kernels, KernelMapMethod::cpu_hash, 0, CpuGemm::blas},
                            {ComputeBackend::tensor_ops, KernelMapMethod::sorted_search},
-                           {ComputeBackend::cpu_kernels, KernelMapMethod::sorted_search, 3}};
+                           {ComputeBackend::cpu_kernels, KernelMapMethod::sorted_search, 3, CpuGemm::blas}};
+  if (fused_available()) {
+    e.push_back({ComputeBackend::cpu_kernels, KernelMapMethod::cpu_hash, 0, CpuGemm::fused});
+    e.push_back({ComputeBackend::cpu_kernels, KernelMapMethod::sorted_search, 3, CpuGemm::fused});
+  } else {
+    static bool said = false;
+    if (!said) std::fprintf(stderr, "note: this CPU has no AVX-512F; the fused CPU kernels are not tested here\n");
+    said = true;
+  }
+  return e;
+}
+const std::vector<Engine> kEngines = engines();
 
 struct Comparison {
   double output = 0, grad_features = 0, grad_weight = 0;
@@ -52,8 +71,7 @@ struct Comparison {
 const auto kDouble = at::TensorOptions().dtype(at::kDouble);
 
 // Submanifold / strided convolution against conv3d.
-Comparison compare_conv(const Case& c, const Engine& engine, std::uint64_t seed) {
-  const int cin = 3, cout = 4;
+Comparison compare_conv(const Case& c, const Engine& engine, std::uint64_t seed, int cin = 3, int cout = 4) {
   at::manual_seed(seed);
   const at::Tensor coords = random_coordinates(c.batch, c.extent, c.density, kFarOrigin, seed);
   const at::Tensor feats = at::randn({coords.size(0), cin}, kDouble).requires_grad_();
@@ -139,7 +157,7 @@ void expect_exact(const Case& c, std::uint64_t seed) {
   for (const Engine& engine : kEngines) {
     const Comparison cmp = c.transposed ? compare_transposed(c, engine, seed) : compare_conv(c, engine, seed);
     SCOPED_TRACE(c.name() + " backend " + std::to_string(static_cast<int>(engine.backend)) + " method " +
-                 std::to_string(static_cast<int>(engine.method)) + " chunk " + std::to_string(engine.chunk_rows));
+                 std::to_string(static_cast<int>(engine.method)) + " chunk " + std::to_string(engine.chunk_rows) + " gemm " + to_string(engine.gemm));
     EXPECT_GT(cmp.output_rows, 0);
     EXPECT_LE(cmp.output, kTolerance);
     EXPECT_LE(cmp.grad_features, kTolerance);
@@ -171,18 +189,91 @@ TEST(SparseConvExact, ManyChunksOnTwoThreads) {
   const int threads = at::get_num_threads();
   at::set_num_threads(2);
   const Case c{3, 1, 1, false, 2, 14, 0.4};
-  for (const Engine& engine : {Engine{ComputeBackend::cpu_kernels, KernelMapMethod::cpu_hash, 16}, Engine{ComputeBackend::cpu_kernels, KernelMapMethod::cpu_hash, 0}}) {
+  std::vector<Engine> many = {Engine{ComputeBackend::cpu_kernels, KernelMapMethod::cpu_hash, 16, CpuGemm::blas},
+                              Engine{ComputeBackend::cpu_kernels, KernelMapMethod::cpu_hash, 0, CpuGemm::blas}};
+  if (fused_available()) {
+    many.push_back(Engine{ComputeBackend::cpu_kernels, KernelMapMethod::cpu_hash, 16, CpuGemm::fused});
+    many.push_back(Engine{ComputeBackend::cpu_kernels, KernelMapMethod::cpu_hash, 0, CpuGemm::fused});
+  }
+  for (const Engine& engine : many) {
+    SCOPED_TRACE(std::string("gemm ") + to_string(engine.gemm) + " chunk " + std::to_string(engine.chunk_rows));
     const Comparison cmp = compare_conv(c, engine, 77);
     EXPECT_GT(cmp.output_rows, 1000);
     EXPECT_LE(cmp.output, kTolerance);
     EXPECT_LE(cmp.grad_features, kTolerance);
     EXPECT_LE(cmp.grad_weight, kTolerance);
   }
-  const Comparison down = compare_conv(Case{2, 2, 1, false, 2, 14, 0.4}, Engine{ComputeBackend::cpu_kernels, KernelMapMethod::cpu_hash, 16}, 78);
-  EXPECT_LE(down.output, kTolerance);
-  EXPECT_LE(down.grad_features, kTolerance);
-  EXPECT_LE(down.grad_weight, kTolerance);
+  for (const Engine& engine : many) {
+    const Comparison down = compare_conv(Case{2, 2, 1, false, 2, 14, 0.4}, engine, 78);
+    EXPECT_LE(down.output, kTolerance);
+    EXPECT_LE(down.grad_features, kTolerance);
+    EXPECT_LE(down.grad_weight, kTolerance);
+  }
   at::set_num_threads(threads);
+}
+
+TEST(SparseConvExact, WideChannelsCrossEveryTileShape) {
+  // 37 output columns = 4 + 1 double vectors (a full and a masked column block), 20 inputs = 3 row tiles of 6
+  // plus 2 in the weight gradient; the 2-thread split puts tile edges at arbitrary rows.
+  const int threads = at::get_num_threads();
+  at::set_num_threads(2);
+  for (const Engine& engine : kEngines) {
+    SCOPED_TRACE(std::string("gemm ") + to_string(engine.gemm) + " backend " + std::to_string(static_cast<int>(engine.backend)));
+    for (const Case& c : {Case{3, 1, 1, false, 2, 9, 0.4}, Case{2, 2, 1, false, 1, 9, 0.4}}) {
+      const Comparison cmp = compare_conv(c, engine, 91, 20, 37);
+      EXPECT_GT(cmp.output_rows, 0);
+      EXPECT_LE(cmp.output, kTolerance);
+      EXPECT_LE(cmp.grad_features, kTolerance);
+      EXPECT_LE(cmp.grad_weight, kTolerance);
+    }
+  }
+  at::set_num_threads(threads);
+}
+
+// Forward output, feature and weight gradients of one conv on `threads` threads (float, as training runs).
+std::array<at::Tensor, 3> conv_bits(const SparseConvParams& params, CpuGemm gemm, int threads) {
+  const int saved = at::get_num_threads();
+  at::set_num_threads(threads);
+  at::manual_seed(5);
+  const at::Tensor coords = random_coordinates(2, 16, 0.35, kFarOrigin, 5);
+  const SparseTensor fine(coords, at::randn({coords.size(0), 48}), EngineOptions{KernelMapMethod::cpu_hash, ComputeBackend::cpu_kernels, 0, gemm});
+  SparseTensor x = fine;
+  if (params.transposed) x = SparseTensor(fine.manager(), params.stride, at::randn({fine.manager()->rows(params.stride), 48}));
+  const at::Tensor feats = x.features().clone().requires_grad_();
+  const std::int64_t volume = static_cast<std::int64_t>(params.kernel_size) * params.kernel_size * params.kernel_size;
+  const at::Tensor w = at::randn({volume, 48, 40}).mul_(0.1).requires_grad_();
+  const SparseTensor y = sparse_conv(x.with_features(feats), w, params);
+  (y.features() * at::randn({y.rows(), 40})).sum().backward();
+  at::set_num_threads(saved);
+  return {y.features().detach(), feats.grad(), w.grad()};
+}
+
+TEST(SparseConvDeterminism, SameBitsForAnyThreadCount) {
+  // Neither path's values depend on the task split: the feature tasks own rows, the weight-gradient tasks own
+  // offsets. The blas path's centre tap is one OpenBLAS mm, so it is only required to repeat itself at a
+  // fixed thread count.
+  for (const SparseConvParams& params : {SparseConvParams{3, 1, 1, false}, SparseConvParams{2, 2, 1, false}, SparseConvParams{2, 2, 1, true}}) {
+    SCOPED_TRACE("kernel " + std::to_string(params.kernel_size) + " stride " + std::to_string(params.stride) + (params.transposed ? " transposed" : ""));
+    const auto blas_a = conv_bits(params, CpuGemm::blas, 2), blas_b = conv_bits(params, CpuGemm::blas, 2);
+    for (int i = 0; i < 3; ++i) EXPECT_TRUE(at::equal(blas_a[static_cast<std::size_t>(i)], blas_b[static_cast<std::size_t>(i)])) << "blas, output " << i;
+    if (!fused_available()) continue;
+    const auto one = conv_bits(params, CpuGemm::fused, 1);
+    for (int threads : {2, 3}) {
+      const auto many = conv_bits(params, CpuGemm::fused, threads);
+      for (int i = 0; i < 3; ++i)
+        EXPECT_TRUE(at::equal(one[static_cast<std::size_t>(i)], many[static_cast<std::size_t>(i)])) << "fused, " << threads << " threads, output " << i;
+    }
+    // And the fused kernels agree with the BLAS path to float rounding.
+    for (int i = 0; i < 3; ++i) {
+      const double scale = blas_a[static_cast<std::size_t>(i)].abs().max().item<double>();
+      EXPECT_LE(max_abs_diff(one[static_cast<std::size_t>(i)], blas_a[static_cast<std::size_t>(i)]), 1e-5 * scale) << "output " << i;
+    }
+  }
+}
+
+TEST(SparseConvExact, FusedWithoutAvx512IsAUsageError) {
+  if (fused_available()) GTEST_SKIP() << "this CPU has AVX-512F: the fused path is available";
+  EXPECT_THROW((void)resolve_cpu_gemm(CpuGemm::fused), UsageError);
 }
 
 TEST(SparseConvExact, SingleVoxelSeesOnlyTheCentreTap) {

@@ -2,7 +2,10 @@
 // because a beam-pattern view is sparser; digest §1.6). Each method runs the real training loop (run_pretraining)
 // for warm-up + measured steps in a scratch run folder; the breakdown comes from its log.jsonl.
 //   bench_pretrain_step --dataset D --clusters C --boxes B [--config FILE] [--set k=v] [--steps N] [--warmup W]
+#include <torch/csrc/autograd/profiler_legacy.h>
+
 #include <algorithm>
+#include <memory>
 #include <cstdio>
 #include <filesystem>
 #include <map>
@@ -29,7 +32,7 @@ struct Timing {
 
 // Means over the log lines after the warm-up steps.
 Timing measure(const psa::config::Tree& base, const std::string& method, const PretrainDataPaths& paths, int warmup, int steps,
-               const fs::path& scratch) {
+               const fs::path& scratch, const std::string& trace_dir) {
   psa::config::Tree tree = base;
   tree.set("method", method, "bench");
   tree.set("optim.max_steps", std::to_string(warmup + steps), "bench");
@@ -41,6 +44,12 @@ Timing measure(const psa::config::Tree& base, const std::string& method, const P
     train::RunDirectory run(dir, {false, true});
     train::PretrainRunOptions options;
     options.quiet = true;
+    // torch's operator profiler over the whole run, as a Chrome trace (chrome://tracing, or aggregate per op).
+    std::unique_ptr<torch::autograd::profiler::RecordProfile> trace;
+    if (!trace_dir.empty()) {
+      fs::create_directories(trace_dir);
+      trace = std::make_unique<torch::autograd::profiler::RecordProfile>((fs::path(trace_dir) / (method + ".trace.json")).string());
+    }
     train::run_pretraining(config, paths, run, local_collectives(), options);
   }
   const auto records = train::JsonlLog::read(dir / "log.jsonl");
@@ -71,24 +80,29 @@ int main(int argc, char** argv) {
   psa::cli::add_common_options(app, common, true, false);
   std::string dataset, clusters, boxes, scratch = (fs::temp_directory_path() / "psa-bench-pretrain").string();
   int steps = 5, warmup = 1;
+  std::vector<std::string> methods = {"sc", "psa-sc"};
+  std::string trace_dir;
   app.add_option("--dataset", dataset, "Dataset folder")->required();
   app.add_option("--clusters", clusters, "Cluster caches")->required();
   app.add_option("--boxes", boxes, "Box caches")->required();
   app.add_option("--steps", steps, "Measured steps per method");
   app.add_option("--warmup", warmup, "Unmeasured steps first");
   app.add_option("--scratch", scratch, "Scratch folder for the runs");
+  app.add_option("--methods", methods, "Methods to time; the ratio needs sc and psa-sc")->delimiter(',');
+  app.add_option("--trace", trace_dir, "Write a Chrome trace of torch's operators per method here (slows the run)");
   return psa::cli::run(app, argc, argv, common, [&]() -> int {
     const psa::config::Tree base = common.config_tree();
     const PretrainDataPaths paths{dataset, clusters, boxes};
     std::map<std::string, Timing> results;
-    for (const std::string method : {"sc", "psa-sc"}) results[method] = measure(base, method, paths, warmup, steps, scratch);
+    for (const std::string& method : methods) results[method] = measure(base, method, paths, warmup, steps, scratch, trace_dir);
     std::printf("%-8s %10s %10s %10s %10s %10s %10s %12s\n", "method", "data_ms", "(load_ms)", "fwd_ms", "bwd_ms", "step_ms", "total_ms",
                 "voxels/step");
-    for (const std::string method : {"sc", "psa-sc"}) {
+    for (const std::string& method : methods) {
       const Timing& t = results[method];
       std::printf("%-8s %10.1f %10.1f %10.1f %10.1f %10.1f %10.1f %12.0f\n", method.c_str(), t.data, t.load, t.forward, t.backward, t.step,
                   t.total(), t.voxels);
     }
+    if (!results.count("sc") || !results.count("psa-sc")) return 0;
     const double ratio = results["psa-sc"].total() / results["sc"].total();
     std::printf("psa-sc / sc per-step time: %.3f (%+.1f%%; paper: 2.75 / 4.1 = 0.671, -33%%)\n", ratio, (ratio - 1) * 100);
     return 0;

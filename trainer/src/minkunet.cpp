@@ -36,6 +36,17 @@ MinkUNetConfig MinkUNetConfig::tiny(int in_channels) {
   return c;
 }
 
+std::vector<std::string> minkunet_variant_names() { return {"reference", "minkunet14", "tiny"}; }
+
+MinkUNetConfig minkunet_variant(const std::string& name, int in_channels) {
+  if (name == "reference") return MinkUNetConfig::reference(in_channels);
+  if (name == "minkunet14") return MinkUNetConfig::minkunet14(in_channels);
+  if (name == "tiny") return MinkUNetConfig::tiny(in_channels);
+  std::string names;
+  for (const std::string& n : minkunet_variant_names()) names += (names.empty() ? "" : ", ") + n;
+  throw UsageError("unknown backbone '" + name + "' (one of: " + names + ")");
+}
+
 void MinkUNetConfig::validate() const {
   if (in_channels < 1) throw UsageError("MinkUNet in_channels must be >= 1, got " + std::to_string(in_channels));
   if (widths.size() != 2 * kStages + 1) throw UsageError("MinkUNet widths needs 9 entries (stem, 4 down, 4 up), got " + join(widths));

@@ -1,20 +1,25 @@
-// The convolution operator: a custom autograd Function over a kernel map with two compute paths.
+// The convolution operator: a custom autograd Function over a kernel map with three compute paths.
 //
-// CPU kernels: the rows being written are cut into tasks of contiguous rows; a thread takes a task and, offset
-// by offset, the pairs that write into its rows (binary search: pairs are sorted by written row within an
-// offset). It cuts them into chunks small enough for the gathered rows and the GEMM product to stay in L2,
-// gathers a chunk, runs torch::mm on it and adds the product into its rows. No two tasks write one row, so
-// there are no atomics; one parallel region per call (not per offset) and tasks taken from a shared counter
-// keep two threads useful on a shared machine. The centre tap of a submanifold map (pairs (r, r) for every
-// row) is one plain mm.
+// CPU kernels split the work into tasks that threads take from a shared counter (a thread the OS deschedules
+// on a shared machine delays only its current task). Feature tasks own contiguous rows of the output (forward)
+// or of the input (feature gradient) and walk every offset's pairs that write into them (binary search: pairs
+// are sorted by written row within an offset), so no two tasks write one row and no atomics are needed.
+// Weight-gradient tasks own one offset each and run its pairs in stored order. No value depends on how the
+// work was split, so the results are the same for any thread count.
+//   fused (default where the CPU has AVX-512): our row kernels (kernels/row_gemm.hpp) read the input rows
+//     through the pair indices, multiply and add into the written rows in one pass, with no BLAS call and no
+//     scratch copies. Each output value is one fixed chain of fused multiply-adds.
+//   blas: gather a chunk of rows into per-thread scratch, torch::mm (OpenBLAS, single-threaded inside the
+//     region), scatter-add; the centre tap of a submanifold map is one multi-threaded mm.
 //
 // Tensor ops: index_select -> mm -> index_add_ per offset. Slow on CPU in torch 1.13 (index_add_ is a serial
-// loop) but device-agnostic, which makes it the CUDA path until issue 11 adds CUDA gather/scatter kernels.
+// loop) but device-agnostic, which makes it the CUDA path until CUDA gather/scatter kernels exist.
 #include "psa/trainer/sparse_conv.hpp"
 
 #include <ATen/Dispatch.h>
 #include <ATen/Parallel.h>
 #include <ATen/ops/addmm.h>
+#include <ATen/ops/empty.h>
 #include <ATen/ops/from_blob.h>
 #include <ATen/ops/mm.h>
 #include <ATen/ops/zeros.h>
@@ -27,6 +32,7 @@
 #include <cstring>
 #include <string>
 
+#include "kernels/row_gemm.hpp"
 #include "psa/common/error.hpp"
 
 namespace psa::trainer {
@@ -97,40 +103,68 @@ Walk walk_writing(const KernelMap& map, bool write_outputs) {
   return {map.out_index_by_in.data_ptr<std::int64_t>(), map.in_index_by_in.data_ptr<std::int64_t>(), map.in_rows};
 }
 
-// Runs body(slot, k, first_pair, pair_count) over chunks of every non-identity offset. The written rows are cut
-// into tasks of contiguous rows, so no two tasks write one row; threads take tasks from a shared counter, so
-// a thread the OS has descheduled (the machine is shared) delays only its current task, not a fixed share of
-// the work. `slot` is the thread's index, below at::get_num_threads(), for per-thread accumulators.
 // Threads one call may use; 1 when the call itself runs inside a parallel region (at::parallel_for then runs
 // inline on the calling thread).
 std::int64_t worker_slots() { return at::in_parallel_region() ? 1 : at::get_num_threads(); }
 
+// Runs body(slot, task) for task in [0, tasks) on the intra-op threads, which take tasks from a shared counter:
+// a thread the OS has descheduled (the machine is shared) delays only its current task, not a fixed share of
+// the work. `slot` is below worker_slots(). Results must not depend on which thread ran a task.
 template <typename Body>
-void for_each_owned_chunk(const KernelMap& map, const Walk& walk, std::int64_t chunk, const Body& body) {
-  const std::int64_t threads = worker_slots();
-  const std::int64_t tasks = threads > 1 ? 4 * threads : 1;
+void run_tasks(std::int64_t tasks, const Body& body) {
+  const std::int64_t threads = std::min(worker_slots(), tasks);
+  if (threads <= 1) {
+    for (std::int64_t t = 0; t < tasks; ++t) body(0, t);
+    return;
+  }
   std::atomic<std::int64_t> next{0};
   at::parallel_for(0, threads, 1, [&](std::int64_t, std::int64_t) {
     at::NoGradGuard no_grad;  // OpenMP workers do not inherit the caller's grad mode
-    const std::int64_t slot = threads > 1 ? at::get_thread_num() : 0;
+    const std::int64_t slot = at::get_thread_num();
     if (slot >= threads) throw Error("sparse conv: worker " + std::to_string(slot) + " outside a pool of " + std::to_string(threads));
-    for (std::int64_t t = next++; t < tasks; t = next++) {
-      const std::int64_t row0 = walk.write_rows * t / tasks, row1 = walk.write_rows * (t + 1) / tasks;
-      for (std::int64_t k = 0; k < map.kernel_volume; ++k) {
-        if (k == map.identity_offset) continue;
-        const std::int64_t* first = walk.write + map.offset_begin[static_cast<std::size_t>(k)];
-        const std::int64_t* last = walk.write + map.offset_begin[static_cast<std::size_t>(k + 1)];
-        const std::int64_t lo = std::lower_bound(first, last, row0) - walk.write;
-        const std::int64_t hi = std::lower_bound(walk.write + lo, last, row1) - walk.write;
-        for (std::int64_t r = lo; r < hi; r += chunk) body(slot, k, r, std::min(chunk, hi - r));
-      }
-    }
+    for (std::int64_t t = next++; t < tasks; t = next++) body(slot, t);
   });
+}
+
+// Tasks of contiguous written rows: enough that two threads stay busy when one is descheduled for a while.
+std::int64_t row_task_count(std::int64_t rows) { return std::clamp<std::int64_t>(rows / 256, 1, 8 * std::max<std::int64_t>(worker_slots(), 1)); }
+
+struct PairRange {
+  std::int64_t first = 0, last = 0;  // pair indices [first, last) of one offset
+};
+
+// The pairs of offset k whose written row lies in [row0, row1) (pairs are sorted by written row per offset).
+PairRange pairs_writing(const KernelMap& map, const Walk& walk, std::int64_t k, std::int64_t row0, std::int64_t row1) {
+  const std::int64_t* first = walk.write + map.offset_begin[static_cast<std::size_t>(k)];
+  const std::int64_t* last = walk.write + map.offset_begin[static_cast<std::size_t>(k + 1)];
+  const std::int64_t lo = std::lower_bound(first, last, row0) - walk.write;
+  return {lo, std::lower_bound(walk.write + lo, last, row1) - walk.write};
+}
+
+// Offsets with pairs, largest first, so the longest weight-gradient tasks start first and the row tasks fill in.
+std::vector<std::int64_t> offsets_by_size(const KernelMap& map) {
+  std::vector<std::int64_t> order;
+  for (std::int64_t k = 0; k < map.kernel_volume; ++k)
+    if (map.pairs_at(k) > 0) order.push_back(k);
+  std::stable_sort(order.begin(), order.end(), [&](std::int64_t a, std::int64_t b) { return map.pairs_at(a) > map.pairs_at(b); });
+  return order;
+}
+
+// ---- blas: gather into scratch rows, torch::mm (OpenBLAS, one thread inside the region), scatter-add ----
+
+// Runs body(k, first_pair, pair_count) over chunks of every non-identity offset's pairs writing [row0, row1).
+template <typename Body>
+void for_each_chunk_writing(const KernelMap& map, const Walk& walk, std::int64_t chunk, std::int64_t row0, std::int64_t row1, const Body& body) {
+  for (std::int64_t k = 0; k < map.kernel_volume; ++k) {
+    if (k == map.identity_offset) continue;
+    const PairRange range = pairs_writing(map, walk, k, row0, row1);
+    for (std::int64_t r = range.first; r < range.last; r += chunk) body(k, r, std::min(chunk, range.last - r));
+  }
 }
 
 // y[write] += x[read] * w_k over every non-identity offset; `y` already holds the identity tap.
 template <typename T>
-void propagate_cpu(const at::Tensor& x, const at::Tensor& w, const KernelMap& map, MapDirection direction, std::int64_t chunk_rows, at::Tensor& y) {
+void propagate_blas(const at::Tensor& x, const at::Tensor& w, const KernelMap& map, MapDirection direction, std::int64_t chunk_rows, at::Tensor& y) {
   const Walk walk = walk_writing(map, direction == MapDirection::forward);
   const std::int64_t cin = x.size(1), cout = w.size(2);
   const std::int64_t chunk = chunk_rows_for(chunk_rows, cin, cout, sizeof(T));
@@ -139,50 +173,152 @@ void propagate_cpu(const at::Tensor& x, const at::Tensor& w, const KernelMap& ma
   const at::TensorOptions options = x.options();
   std::vector<at::Tensor> w_k;
   for (std::int64_t k = 0; k < map.kernel_volume; ++k) w_k.push_back(w.select(0, k));
-  for_each_owned_chunk(map, walk, chunk, [&](std::int64_t, std::int64_t k, std::int64_t r0, std::int64_t m) {
-    T* g = tls_gather_a.get<T>(chunk * cin);
-    T* o = tls_product.get<T>(chunk * cout);
-    gather_rows(xp, cin, walk.read + r0, m, g);
-    at::Tensor product = wrap(o, m, cout, options);
-    at::mm_out(product, wrap(g, m, cin, options), w_k[static_cast<std::size_t>(k)]);
-    scatter_add_rows(o, cout, walk.write + r0, m, yp);
+  const std::int64_t tasks = row_task_count(walk.write_rows);
+  run_tasks(tasks, [&](std::int64_t, std::int64_t t) {
+    const std::int64_t row0 = walk.write_rows * t / tasks, row1 = walk.write_rows * (t + 1) / tasks;
+    for_each_chunk_writing(map, walk, chunk, row0, row1, [&](std::int64_t k, std::int64_t r0, std::int64_t m) {
+      T* g = tls_gather_a.get<T>(chunk * cin);
+      T* o = tls_product.get<T>(chunk * cout);
+      gather_rows(xp, cin, walk.read + r0, m, g);
+      at::Tensor product = wrap(o, m, cout, options);
+      at::mm_out(product, wrap(g, m, cin, options), w_k[static_cast<std::size_t>(k)]);
+      scatter_add_rows(o, cout, walk.write + r0, m, yp);
+    });
   });
 }
 
-// Backward of propagate_cpu: grad_x[read] += grad_y[write] * w_k^T and grad_w[k] += x[read]^T grad_y[write], both
-// from one gather of grad_y per chunk. The walk writes the forward's read side; weight gradients accumulate per
-// thread and are summed at the end.
+// Backward of propagate_blas. Feature gradient: grad_x[read] += grad_y[write] * w_k^T, in tasks of x rows.
+// Weight gradient: grad_w[k] += x[read]^T grad_y[write], one task per offset over its pairs in a fixed chunk
+// order, so it does not depend on the thread count or on which thread ran what.
 template <typename T>
-void propagate_backward_cpu(const at::Tensor& x, const at::Tensor& w, const at::Tensor& grad_y, const KernelMap& map, MapDirection direction,
-                            std::int64_t chunk_rows, at::Tensor* grad_x, at::Tensor* grad_w) {
-  const Walk walk = walk_writing(map, direction == MapDirection::transposed);  // reads grad_y rows, writes x rows
+void propagate_backward_blas(const at::Tensor& x, const at::Tensor& w, const at::Tensor& grad_y, const KernelMap& map, MapDirection direction,
+                             std::int64_t chunk_rows, at::Tensor* grad_x, at::Tensor* grad_w) {
+  const Walk to_x = walk_writing(map, direction == MapDirection::transposed);  // reads grad_y rows, writes x rows
+  const Walk forward = walk_writing(map, direction == MapDirection::forward);  // reads x rows, writes grad_y rows
   const std::int64_t cin = x.size(1), cout = w.size(2);
   const std::int64_t chunk = chunk_rows_for(chunk_rows, cin, cout, sizeof(T));
   const T* xp = x.data_ptr<T>();
   const T* gyp = grad_y.data_ptr<T>();
   T* gxp = grad_x ? grad_x->data_ptr<T>() : nullptr;
   const at::TensorOptions options = x.options();
-  const at::Tensor w_t = w.transpose(1, 2).contiguous();  // [K, cout, cin]
   std::vector<at::Tensor> wt_k;
-  for (std::int64_t k = 0; k < map.kernel_volume; ++k) wt_k.push_back(w_t.select(0, k));
-  at::Tensor partial = grad_w ? at::zeros({worker_slots(), map.kernel_volume, cin, cout}, options) : at::Tensor();
-  for_each_owned_chunk(map, walk, chunk, [&](std::int64_t slot, std::int64_t k, std::int64_t r0, std::int64_t m) {
-    T* gy = tls_gather_a.get<T>(chunk * cout);
-    gather_rows(gyp, cout, walk.read + r0, m, gy);
-    const at::Tensor gy_view = wrap(gy, m, cout, options);
-    if (grad_w) {
-      T* gx = tls_gather_b.get<T>(chunk * cin);
-      gather_rows(xp, cin, walk.write + r0, m, gx);
-      partial[slot][k].addmm_(wrap(gx, m, cin, options).t(), gy_view);
+  if (grad_x) {
+    const at::Tensor w_t = w.transpose(1, 2).contiguous();  // [K, cout, cin]
+    for (std::int64_t k = 0; k < map.kernel_volume; ++k) wt_k.push_back(w_t.select(0, k));
+  }
+  std::vector<std::int64_t> weight_offsets;
+  if (grad_w)
+    for (std::int64_t k : offsets_by_size(map))
+      if (k != map.identity_offset) weight_offsets.push_back(k);
+  const auto weight_tasks = static_cast<std::int64_t>(weight_offsets.size());
+  const std::int64_t row_tasks = grad_x ? row_task_count(to_x.write_rows) : 0;
+  run_tasks(weight_tasks + row_tasks, [&](std::int64_t, std::int64_t t) {
+    if (t < weight_tasks) {
+      const std::int64_t k = weight_offsets[static_cast<std::size_t>(t)];
+      at::Tensor grad_w_k = grad_w->select(0, k);
+      for (std::int64_t r0 = map.offset_begin[static_cast<std::size_t>(k)], end = map.offset_begin[static_cast<std::size_t>(k + 1)]; r0 < end; r0 += chunk) {
+        const std::int64_t m = std::min(chunk, end - r0);
+        T* gy = tls_gather_a.get<T>(chunk * cout);
+        T* gx = tls_gather_b.get<T>(chunk * cin);
+        gather_rows(gyp, cout, forward.write + r0, m, gy);
+        gather_rows(xp, cin, forward.read + r0, m, gx);
+        grad_w_k.addmm_(wrap(gx, m, cin, options).t(), wrap(gy, m, cout, options));
+      }
+      return;
     }
-    if (gxp) {
+    const std::int64_t task = t - weight_tasks;
+    const std::int64_t row0 = to_x.write_rows * task / row_tasks, row1 = to_x.write_rows * (task + 1) / row_tasks;
+    for_each_chunk_writing(map, to_x, chunk, row0, row1, [&](std::int64_t k, std::int64_t r0, std::int64_t m) {
+      T* gy = tls_gather_a.get<T>(chunk * cout);
+      gather_rows(gyp, cout, to_x.read + r0, m, gy);
       T* product = tls_product.get<T>(chunk * cin);
       at::Tensor product_view = wrap(product, m, cin, options);
-      at::mm_out(product_view, gy_view, wt_k[static_cast<std::size_t>(k)]);
-      scatter_add_rows(product, cin, walk.write + r0, m, gxp);
+      at::mm_out(product_view, wrap(gy, m, cout, options), wt_k[static_cast<std::size_t>(k)]);
+      scatter_add_rows(product, cin, to_x.write + r0, m, gxp);
+    });
+  });
+}
+
+// ---- fused: our AVX-512 row kernels read the rows, multiply and add into the written rows in one pass ----
+
+// y = conv(x): every row task starts its rows from the identity tap (or zero) and adds the other offsets in
+// offset order. Each row's value is a fixed sequence of operations, whatever the task split.
+template <typename T>
+void forward_fused(const at::Tensor& x, const at::Tensor& w, const KernelMap& map, MapDirection direction, at::Tensor& y) {
+  const Walk walk = walk_writing(map, direction == MapDirection::forward);
+  const std::int64_t cin = x.size(1), cout = w.size(2), id = map.identity_offset;
+  const T* xp = x.data_ptr<T>();
+  const T* wp = w.data_ptr<T>();
+  T* yp = y.data_ptr<T>();
+  const std::int64_t tasks = row_task_count(walk.write_rows);
+  run_tasks(tasks, [&](std::int64_t, std::int64_t t) {
+    const std::int64_t row0 = walk.write_rows * t / tasks, row1 = walk.write_rows * (t + 1) / tasks;
+    if (id >= 0)
+      kernels::gemm_rows_avx512<T>(row1 - row0, cout, cin, xp + row0 * cin, cin, nullptr, wp + id * cin * cout, cout, yp + row0 * cout, cout, nullptr, false);
+    else
+      std::memset(yp + row0 * cout, 0, static_cast<std::size_t>((row1 - row0) * cout) * sizeof(T));
+    for (std::int64_t k = 0; k < map.kernel_volume; ++k) {
+      if (k == id) continue;
+      const PairRange r = pairs_writing(map, walk, k, row0, row1);
+      if (r.last > r.first)
+        kernels::gemm_rows_avx512<T>(r.last - r.first, cout, cin, xp, cin, walk.read + r.first, wp + k * cin * cout, cout, yp, cout, walk.write + r.first, true);
     }
   });
-  if (grad_w) grad_w->add_(partial.sum(0));
+}
+
+// Pairs per weight-gradient chunk: the chunk's x and grad_y rows stay in L2 while every tile of grad_w[k] streams them.
+std::int64_t weight_chunk_for(std::int64_t requested, std::int64_t cin, std::int64_t cout, std::size_t element) {
+  if (requested > 0) return requested;
+  const auto rows = static_cast<std::int64_t>((std::size_t{256} << 10) / (static_cast<std::size_t>(cin + cout) * element));
+  return std::clamp<std::int64_t>(rows, 64, 4096);
+}
+
+// Backward of forward_fused: feature-gradient tasks over x rows as in the forward (with w_k^T), weight-gradient
+// tasks one per offset, chunks in pair order. Neither depends on the thread count.
+template <typename T>
+void backward_fused(const at::Tensor& x, const at::Tensor& w, const at::Tensor& grad_y, const KernelMap& map, MapDirection direction,
+                    std::int64_t chunk_rows, at::Tensor* grad_x, at::Tensor* grad_w) {
+  const Walk to_x = walk_writing(map, direction == MapDirection::transposed);  // reads grad_y rows, writes x rows
+  const Walk forward = walk_writing(map, direction == MapDirection::forward);  // reads x rows, writes grad_y rows
+  const std::int64_t cin = x.size(1), cout = w.size(2), id = map.identity_offset;
+  const std::int64_t chunk = weight_chunk_for(chunk_rows, cin, cout, sizeof(T));
+  const T* xp = x.data_ptr<T>();
+  const T* gyp = grad_y.data_ptr<T>();
+  T* gxp = grad_x ? grad_x->data_ptr<T>() : nullptr;
+  T* gwp = grad_w ? grad_w->data_ptr<T>() : nullptr;
+  at::Tensor w_t;
+  if (grad_x) w_t = w.transpose(1, 2).contiguous();  // [K, cout, cin]
+  const T* wtp = grad_x ? w_t.data_ptr<T>() : nullptr;
+  const std::vector<std::int64_t> weight_offsets = grad_w ? offsets_by_size(map) : std::vector<std::int64_t>{};
+  const auto weight_tasks = static_cast<std::int64_t>(weight_offsets.size());
+  const std::int64_t row_tasks = grad_x ? row_task_count(to_x.write_rows) : 0;
+  run_tasks(weight_tasks + row_tasks, [&](std::int64_t, std::int64_t t) {
+    if (t < weight_tasks) {
+      const std::int64_t k = weight_offsets[static_cast<std::size_t>(t)];
+      const std::int64_t begin = map.offset_begin[static_cast<std::size_t>(k)], end = map.offset_begin[static_cast<std::size_t>(k + 1)];
+      T* out = gwp + k * cin * cout;
+      for (std::int64_t r0 = begin; r0 < end; r0 += chunk) {
+        const std::int64_t m = std::min(chunk, end - r0);
+        if (k == id)  // pairs (r, r) in row order: no gather needed
+          kernels::gemm_tn_rows_avx512<T>(m, cout, cin, xp + (r0 - begin) * cin, cin, nullptr, gyp + (r0 - begin) * cout, cout, nullptr, out, cout);
+        else
+          kernels::gemm_tn_rows_avx512<T>(m, cout, cin, xp, cin, forward.read + r0, gyp, cout, forward.write + r0, out, cout);
+      }
+      return;
+    }
+    const std::int64_t task = t - weight_tasks;
+    const std::int64_t row0 = to_x.write_rows * task / row_tasks, row1 = to_x.write_rows * (task + 1) / row_tasks;
+    if (id >= 0)
+      kernels::gemm_rows_avx512<T>(row1 - row0, cin, cout, gyp + row0 * cout, cout, nullptr, wtp + id * cout * cin, cin, gxp + row0 * cin, cin, nullptr, false);
+    else
+      std::memset(gxp + row0 * cin, 0, static_cast<std::size_t>((row1 - row0) * cin) * sizeof(T));
+    for (std::int64_t k = 0; k < map.kernel_volume; ++k) {
+      if (k == id) continue;
+      const PairRange r = pairs_writing(map, to_x, k, row0, row1);
+      if (r.last > r.first)
+        kernels::gemm_rows_avx512<T>(r.last - r.first, cin, cout, gyp, cout, to_x.read + r.first, wtp + k * cout * cin, cin, gxp, cin, to_x.write + r.first, true);
+    }
+  });
 }
 
 at::Tensor identity_or_zeros(const at::Tensor& x, const at::Tensor& w_or_undefined, std::int64_t rows, std::int64_t cols) {
@@ -190,14 +326,21 @@ at::Tensor identity_or_zeros(const at::Tensor& x, const at::Tensor& w_or_undefin
   return at::zeros({rows, cols}, x.options());
 }
 
-at::Tensor forward_impl(const at::Tensor& x, const at::Tensor& w, const KernelMap& map, MapDirection direction, bool cpu_kernels,
-                        std::int64_t chunk_rows) {
+// How a call computes: the device-agnostic tensor ops, or the CPU kernels with one of the two GEMMs.
+enum class Path { tensor_ops, blas, fused };
+
+at::Tensor forward_impl(const at::Tensor& x, const at::Tensor& w, const KernelMap& map, MapDirection direction, Path path, std::int64_t chunk_rows) {
   const bool forward = direction == MapDirection::forward;
   const std::int64_t write_rows = forward ? map.out_rows : map.in_rows;
   const std::int64_t cout = w.size(2);
+  if (path == Path::fused) {
+    at::Tensor y = at::empty({write_rows, cout}, x.options());
+    if (write_rows > 0) AT_DISPATCH_FLOATING_TYPES(x.scalar_type(), "sparse_conv_forward", [&] { forward_fused<scalar_t>(x, w, map, direction, y); });
+    return y;
+  }
   at::Tensor y = identity_or_zeros(x, map.identity_offset >= 0 ? w.select(0, map.identity_offset) : at::Tensor(), write_rows, cout);
-  if (cpu_kernels) {
-    AT_DISPATCH_FLOATING_TYPES(x.scalar_type(), "sparse_conv_forward", [&] { propagate_cpu<scalar_t>(x, w, map, direction, chunk_rows, y); });
+  if (path == Path::blas) {
+    AT_DISPATCH_FLOATING_TYPES(x.scalar_type(), "sparse_conv_forward", [&] { propagate_blas<scalar_t>(x, w, map, direction, chunk_rows, y); });
     return y;
   }
   const at::Tensor& read = forward ? map.in_index : map.out_index;
@@ -210,19 +353,26 @@ at::Tensor forward_impl(const at::Tensor& x, const at::Tensor& w, const KernelMa
   return y;
 }
 
-void backward_impl(const at::Tensor& x, const at::Tensor& w, const at::Tensor& grad_y, const KernelMap& map, MapDirection direction,
-                   bool cpu_kernels, std::int64_t chunk_rows, at::Tensor* grad_x, at::Tensor* grad_w) {
+void backward_impl(const at::Tensor& x, const at::Tensor& w, const at::Tensor& grad_y, const KernelMap& map, MapDirection direction, Path path,
+                   std::int64_t chunk_rows, at::Tensor* grad_x, at::Tensor* grad_w) {
   const bool forward = direction == MapDirection::forward;
   const std::int64_t read_rows = forward ? map.in_rows : map.out_rows;
   const std::int64_t id = map.identity_offset;
+  if (path == Path::fused) {
+    if (grad_x) *grad_x = at::empty({read_rows, x.size(1)}, x.options());
+    if (grad_w) *grad_w = at::zeros(w.sizes(), w.options());
+    AT_DISPATCH_FLOATING_TYPES(x.scalar_type(), "sparse_conv_backward",
+                               [&] { backward_fused<scalar_t>(x, w, grad_y, map, direction, chunk_rows, grad_x, grad_w); });
+    return;
+  }
   if (grad_x) *grad_x = identity_or_zeros(grad_y, id >= 0 ? w.select(0, id).t() : at::Tensor(), read_rows, x.size(1));
   if (grad_w) {
     *grad_w = at::zeros(w.sizes(), w.options());
     if (id >= 0) grad_w->select(0, id).copy_(at::mm(x.t(), grad_y));
   }
-  if (cpu_kernels) {
+  if (path == Path::blas) {
     AT_DISPATCH_FLOATING_TYPES(x.scalar_type(), "sparse_conv_backward",
-                               [&] { propagate_backward_cpu<scalar_t>(x, w, grad_y, map, direction, chunk_rows, grad_x, grad_w); });
+                               [&] { propagate_backward_blas<scalar_t>(x, w, grad_y, map, direction, chunk_rows, grad_x, grad_w); });
     return;
   }
   const at::Tensor& read = forward ? map.in_index : map.out_index;
@@ -245,29 +395,49 @@ struct KernelMapHolder : torch::CustomClassHolder {
 class KernelMapConvolution : public torch::autograd::Function<KernelMapConvolution> {
  public:
   static at::Tensor forward(torch::autograd::AutogradContext* ctx, const at::Tensor& x, const at::Tensor& w, const std::shared_ptr<const KernelMap>& map,
-                            MapDirection direction, bool cpu_kernels, std::int64_t chunk_rows) {
+                            MapDirection direction, std::int64_t path, std::int64_t chunk_rows) {
     ctx->save_for_backward({x, w});
     ctx->saved_data["map"] = c10::IValue::make_capsule(c10::make_intrusive<KernelMapHolder>(map));
     ctx->saved_data["transposed"] = direction == MapDirection::transposed;
-    ctx->saved_data["cpu_kernels"] = cpu_kernels;
+    ctx->saved_data["path"] = path;
     ctx->saved_data["chunk_rows"] = chunk_rows;
-    return forward_impl(x, w, *map, direction, cpu_kernels, chunk_rows);
+    return forward_impl(x, w, *map, direction, static_cast<Path>(path), chunk_rows);
   }
 
   static torch::autograd::variable_list backward(torch::autograd::AutogradContext* ctx, torch::autograd::variable_list grads) {
     const auto saved = ctx->get_saved_variables();
     const auto holder = c10::static_intrusive_pointer_cast<KernelMapHolder>(ctx->saved_data["map"].toCapsule());
     const MapDirection direction = ctx->saved_data["transposed"].toBool() ? MapDirection::transposed : MapDirection::forward;
-    const bool cpu_kernels = ctx->saved_data["cpu_kernels"].toBool();
+    const auto path = static_cast<Path>(ctx->saved_data["path"].toInt());
     const at::Tensor grad_y = grads[0].contiguous();
     at::Tensor grad_x, grad_w;
-    backward_impl(saved[0], saved[1], grad_y, *holder->map, direction, cpu_kernels, ctx->saved_data["chunk_rows"].toInt(),
+    backward_impl(saved[0], saved[1], grad_y, *holder->map, direction, path, ctx->saved_data["chunk_rows"].toInt(),
                   ctx->needs_input_grad(0) ? &grad_x : nullptr, ctx->needs_input_grad(1) ? &grad_w : nullptr);
     return {grad_x, grad_w, at::Tensor(), at::Tensor(), at::Tensor(), at::Tensor()};
   }
 };
 
 }  // namespace
+
+CpuGemm resolve_cpu_gemm(CpuGemm requested) {
+  switch (requested) {
+    case CpuGemm::automatic: return kernels::avx512_available() ? CpuGemm::fused : CpuGemm::blas;
+    case CpuGemm::fused:
+      if (!kernels::avx512_available()) throw UsageError("the fused CPU convolution kernels need AVX-512F, which this CPU lacks (use cpu_gemm blas)");
+      return CpuGemm::fused;
+    case CpuGemm::blas: return CpuGemm::blas;
+  }
+  throw UsageError("unknown CPU GEMM " + std::to_string(static_cast<int>(requested)));
+}
+
+const char* to_string(CpuGemm gemm) {
+  switch (gemm) {
+    case CpuGemm::automatic: return "automatic";
+    case CpuGemm::fused: return "fused";
+    case CpuGemm::blas: return "blas";
+  }
+  return "unknown";
+}
 
 at::Tensor apply_kernel_map(const at::Tensor& features, const at::Tensor& weight, std::shared_ptr<const KernelMap> map, MapDirection direction,
                             const EngineOptions& options) {
@@ -288,7 +458,8 @@ at::Tensor apply_kernel_map(const at::Tensor& features, const at::Tensor& weight
     throw Error("features on " + features.device().str() + ", weight on " + weight.device().str() + ", kernel map on " + map->in_index.device().str());
   const bool cpu_kernels = uses_cpu_kernels(options, features.device());
   if (cpu_kernels && !features.device().is_cpu()) throw Error("the CPU convolution kernels got tensors on " + features.device().str());
-  return KernelMapConvolution::apply(features.contiguous(), weight.contiguous(), map, direction, cpu_kernels, options.chunk_rows);
+  const Path path = !cpu_kernels ? Path::tensor_ops : resolve_cpu_gemm(options.cpu_gemm) == CpuGemm::fused ? Path::fused : Path::blas;
+  return KernelMapConvolution::apply(features.contiguous(), weight.contiguous(), map, direction, static_cast<std::int64_t>(path), options.chunk_rows);
 }
 
 SparseTensor sparse_conv(const SparseTensor& input, const at::Tensor& weight, const SparseConvParams& params) {

@@ -44,12 +44,7 @@ struct BenchOptions {
   std::string json;                  // write the results here
 };
 
-MinkUNetConfig model_config(const std::string& name) {
-  if (name == "tiny") return MinkUNetConfig::tiny();
-  if (name == "minkunet14") return MinkUNetConfig::minkunet14();
-  if (name == "reference") return MinkUNetConfig::reference();
-  throw psa::UsageError("--model must be tiny, minkunet14 or reference, got '" + name + "'");
-}
+MinkUNetConfig model_config(const std::string& name) { return minkunet_variant(name); }
 
 Voxelization scene(int seed, int points) {
   std::mt19937 rng(static_cast<std::uint32_t>(seed));

@@ -31,7 +31,7 @@ namespace {
 
 // Every key of the fine-tuning configuration (trainer/configs/finetune*.yaml).
 struct FinetuneConfig {
-  std::string model_variant = "reference";  // backbone when --pretrained none: reference | minkunet14 | tiny
+  std::string model_variant = "reference";  // backbone when --pretrained none (minkunet_variant_names())
   std::string learning_map = "auto";        // semantickitti | nuscenes | waymo | auto (from the frame format)
   std::vector<int> train_sequences = {0, 1, 2, 3, 4, 5, 6, 7, 9, 10};  // SemanticKITTI train (digest §1.7); [] = all
   std::string voxel_rounding = "nearest";   // coordinate = round(xyz / voxel) as the reference (digest §1.3)
@@ -42,7 +42,7 @@ struct FinetuneConfig {
 
   psa::config::Params params() {
     psa::config::Params p;
-    p.add_choice("model.variant", &model_variant, {"reference", "minkunet14", "tiny"},
+    p.add_choice("model.variant", &model_variant, psa::trainer::minkunet_variant_names(),
                  "backbone when --pretrained none (with a checkpoint its stored variant is used)");
     p.add_choice("data.learning_map", &learning_map, {"auto", "semantickitti", "nuscenes", "waymo"},
                  "class table; auto = from the frame format");
@@ -75,12 +75,6 @@ struct FinetuneConfig {
     return p;
   }
 };
-
-psa::trainer::MinkUNetConfig variant_config(const std::string& name) {
-  if (name == "minkunet14") return psa::trainer::MinkUNetConfig::minkunet14();
-  if (name == "tiny") return psa::trainer::MinkUNetConfig::tiny();
-  return psa::trainer::MinkUNetConfig::reference();
-}
 
 std::string learning_map_for(const std::string& configured, const std::vector<psa::data::FrameRef>& frames) {
   if (configured != "auto") return configured;
@@ -151,7 +145,7 @@ int main(int argc, char** argv) {
     model_config.dataset = split_params.dataset;
     std::string backbone_source = "none";
     if (pretrained == "none") {
-      model_config.backbone = variant_config(cfg.model_variant);
+      model_config.backbone = psa::trainer::minkunet_variant(cfg.model_variant);
     } else {
       model_config.backbone = psa::trainer::read_checkpoint_config(pretrained);
       const psa::FileIdentity id = psa::file_identity(pretrained);

@@ -10,7 +10,6 @@
 namespace psa::trainer::train {
 namespace {
 
-const std::vector<std::string> kBackbones = {"reference", "minkunet14", "tiny"};
 
 std::string join(const std::vector<std::string>& v) {
   std::string out;
@@ -25,7 +24,7 @@ struct Binding {
     load_proxies();
     config::Params top;
     top.add("method", &c.method, "pretraining method preset: " + join(method_names()) + " (also with _)");
-    top.add_choice("backbone", &c.backbone, kBackbones, "MinkUNet variant");
+    top.add_choice("backbone", &c.backbone, minkunet_variant_names(), "MinkUNet variant");
     top.add_choice("lpa", &c.lpa, {"off", "single", "mixed"}, "LiDAR pattern augmentation of one view (= data.lidar_aug)");
     top.add_choice("box_reg", &c.box_reg, {"on", "off"}, "box-regression head (= model.box_regression)");
     sections.emplace_back("", std::move(top));
@@ -143,12 +142,7 @@ std::string canonical_method(const std::string& name) {
   return preset;
 }
 
-MinkUNetConfig backbone_variant(const std::string& name) {
-  if (name == "reference") return MinkUNetConfig::reference(4);
-  if (name == "minkunet14") return MinkUNetConfig::minkunet14(4);
-  if (name == "tiny") return MinkUNetConfig::tiny(4);
-  throw UsageError("unknown backbone '" + name + "' (one of: " + join(kBackbones) + ")");
-}
+MinkUNetConfig backbone_variant(const std::string& name) { return minkunet_variant(name, 4); }
 
 void PretrainOptimization::validate() const {
   sgd.validate();

@@ -20,11 +20,23 @@ enum class ComputeBackend {
   tensor_ops,   // index_select / mm / index_add_: device-agnostic, the CUDA path until issue 11 adds kernels
 };
 
+// The GEMM inside the CPU kernels.
+enum class CpuGemm {
+  automatic,  // fused where the CPU has AVX-512, else blas
+  fused,      // our AVX-512 row kernels: gather, multiply and scatter-add in one pass, no BLAS call (needs AVX-512F)
+  blas,       // gather into scratch rows, torch::mm (OpenBLAS), scatter-add
+};
+
 struct EngineOptions {
   KernelMapMethod map_method = KernelMapMethod::automatic;  // how lookups and kernel maps are built
   ComputeBackend backend = ComputeBackend::automatic;       // how convolutions and pooling compute
   std::int64_t chunk_rows = 0;  // CPU kernels: pairs per gather/GEMM/scatter chunk; 0 = sized for a 1 MiB L2
+  CpuGemm cpu_gemm = CpuGemm::automatic;  // CPU kernels: which GEMM (fused AVX-512 rows or OpenBLAS)
 };
+
+// The CPU GEMM `requested` resolves to on this machine; fused without AVX-512 throws psa::UsageError.
+CpuGemm resolve_cpu_gemm(CpuGemm requested);
+const char* to_string(CpuGemm gemm);
 
 // True when `options` select the raw-pointer CPU kernels for tensors on `device`.
 bool uses_cpu_kernels(const EngineOptions& options, const c10::Device& device);

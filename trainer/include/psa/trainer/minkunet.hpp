@@ -34,6 +34,11 @@ struct MinkUNetConfig {
   std::string describe() const;  // "in 4, widths [32, ...], blocks [2, ...]"
 };
 
+// The named variants (minkunet_variant_names(): reference, minkunet14, tiny) with `in_channels` inputs;
+// psa::UsageError listing the names for any other.
+MinkUNetConfig minkunet_variant(const std::string& name, int in_channels = 4);
+std::vector<std::string> minkunet_variant_names();
+
 class MinkUNetImpl : public torch::nn::Module {
  public:
   explicit MinkUNetImpl(MinkUNetConfig config = {});
