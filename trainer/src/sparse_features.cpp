@@ -1,6 +1,8 @@
 #include "psa/trainer/sparse_features.hpp"
 
 #include <ATen/ops/batch_norm.h>
+#include <ATen/ops/mul.h>
+#include <ATen/ops/add.h>
 #include <ATen/ops/cat.h>
 #include <ATen/ops/dropout.h>
 #include <ATen/ops/relu.h>
@@ -31,24 +33,30 @@ SparseTensor dropout(const SparseTensor& x, double p, bool training) {
   return x.with_features(at::dropout(x.features(), p, training));
 }
 
-SparseTensor batch_norm(const SparseTensor& x, const BatchNormState& state) {
+at::Tensor batch_norm_rows(const at::Tensor& features, const BatchNormState& state) {
   // World size 1 keeps torch's kernel, so single-process numbers stay bit-identical with or without sync.
   const bool synchronised = state.training && state.sync != nullptr && state.sync->world_size() > 1;
-  if (x.rows() == 0 && !synchronised) return x;
-  const std::int64_t c = x.channels();
+  if (features.size(0) == 0 && !synchronised) return features;
+  const std::int64_t c = features.size(1);
   for (const at::Tensor* t : {&state.weight, &state.bias, &state.running_mean, &state.running_var})
     if (t->defined() && t->numel() != c)
       throw Error("batch norm parameter has " + std::to_string(t->numel()) + " entries, the features have " + std::to_string(c) + " channels");
-  if (synchronised) return x.with_features(sync_batch_norm(x.features(), state, *state.sync));
-  if (state.training && x.rows() == 1) {
-    // One voxel (a tiny scene's deepest level): its unbiased variance is 0/0, which would write NaN into the running
-    // variance and poison every later evaluation. Normalise with the batch statistics (the output is beta) and leave
-    // the running statistics as they are.
-    return x.with_features(at::batch_norm(x.features(), state.weight, state.bias, {}, {}, /*training=*/true, state.momentum,
-                                          state.eps, /*cudnn_enabled=*/true));
+  if (synchronised) return sync_batch_norm(features, state, *state.sync);
+  if (state.training && features.size(0) == 1) {
+    // One row (a tiny scene's deepest level): its unbiased variance is 0/0, which would write NaN into the running
+    // variance and poison every later evaluation. The row is its own mean, so the output is beta exactly (torch's
+    // kernel leaves rounding noise of ~1e-5 there) with zero gradient to the row and to gamma; the running
+    // statistics are left as they are.
+    at::Tensor out = features * 0.0;
+    return state.bias.defined() ? out + state.bias : out;
   }
-  return x.with_features(at::batch_norm(x.features(), state.weight, state.bias, state.running_mean, state.running_var, state.training, state.momentum,
-                                        state.eps, /*cudnn_enabled=*/true));
+  return at::batch_norm(features, state.weight, state.bias, state.running_mean, state.running_var, state.training, state.momentum, state.eps,
+                        /*cudnn_enabled=*/true);
+}
+
+SparseTensor batch_norm(const SparseTensor& x, const BatchNormState& state) {
+  if (!x.defined()) throw Error("batch norm on an undefined sparse tensor");
+  return x.with_features(batch_norm_rows(x.features(), state));
 }
 
 SparseTensor cat_features(const std::vector<SparseTensor>& parts) {

@@ -98,6 +98,39 @@ TEST(PretrainModel, BoxLossSeesOnlyForegroundVoxels) {
   EXPECT_GT(std::abs(model->forward(batch).loss_box - base), 1e-6);
 }
 
+// Box loss and its gradient on the backbone with the head on foreground rows only, or on every row.
+std::pair<double, at::Tensor> box_loss_and_gradient(const PretrainBatch& batch, bool foreground_only) {
+  PretrainModelConfig c = tiny(PretrainModelConfig::psa_sc(), /*dropout=*/0.0);
+  c.box_head_foreground_only = foreground_only;
+  c.contrastive_weight = 0.0;
+  at::manual_seed(21);
+  PretrainModel model(c);
+  model->train();
+  const PretrainStepOutput out = model->forward(batch);
+  out.loss.backward();
+  return {out.loss_box, model->trainable_parameters().front().grad().clone()};
+}
+
+TEST(PretrainModel, BoxHeadOnForegroundRowsOnly) {
+  // With background voxels the two modes differ only through the head's batch-norm statistics.
+  const PretrainBatch with_ground = make_synthetic_batch();
+  ASSERT_LT(foreground(with_ground), static_cast<std::int64_t>(with_ground.query.voxel_segment.size() + with_ground.key.voxel_segment.size()));
+  const auto [fg_loss, fg_grad] = box_loss_and_gradient(with_ground, true);
+  const auto [all_loss, all_grad] = box_loss_and_gradient(with_ground, false);
+  EXPECT_TRUE(std::isfinite(fg_loss) && std::isfinite(all_loss));
+  EXPECT_GT(std::abs(fg_loss - all_loss), 1e-6);
+  EXPECT_GT(fg_grad.abs().sum().item<double>(), 0.0);
+  // Without background every row is foreground: the same rows in the same order, so the same numbers.
+  SyntheticBatchParams objects_only;
+  objects_only.ground_extent = -1.0;
+  const PretrainBatch no_ground = make_synthetic_batch(objects_only);
+  ASSERT_EQ(foreground(no_ground), static_cast<std::int64_t>(no_ground.query.voxel_segment.size() + no_ground.key.voxel_segment.size()));
+  const auto [only_loss, only_grad] = box_loss_and_gradient(no_ground, true);
+  const auto [every_loss, every_grad] = box_loss_and_gradient(no_ground, false);
+  EXPECT_EQ(only_loss, every_loss);
+  EXPECT_TRUE(at::equal(only_grad, every_grad));
+}
+
 TEST(PretrainModel, AfterStepMovesKeyAndFillsQueue) {
   at::manual_seed(13);
   PretrainModelConfig config = tiny(PretrainModelConfig::psa_sc());

@@ -174,13 +174,21 @@ PretrainStepOutput PretrainModelImpl::forward(const PretrainBatch& batch, const 
   if (box_head_) {
     at::Tensor key_side = key_features;
     if (config_.key_view_regression_grad) key_side = query_backbone_->forward(key_input.tensor).features();
-    const at::Tensor prediction = box_head_->forward(at::cat({query_features, key_side}, 0), collectives);
-    const at::Tensor foreground = at::nonzero(at::cat({query_segment, key_segment}).ge(0)).squeeze(1);
+    const at::Tensor query_foreground = at::nonzero(query_segment.ge(0)).squeeze(1);
+    const at::Tensor key_foreground = at::nonzero(key_segment.ge(0)).squeeze(1);
+    // Query rows first, then key rows, in both the head's input and the targets.
+    const at::Tensor foreground = at::cat({query_foreground, key_foreground.add(query_features.size(0))});
+    at::Tensor prediction;
+    if (config_.box_head_foreground_only)
+      prediction = box_head_->forward(at::cat({query_features.index_select(0, query_foreground), key_side.index_select(0, key_foreground)}, 0),
+                                      collectives);
+    else
+      prediction = box_head_->forward(at::cat({query_features, key_side}, 0), collectives).index_select(0, foreground);
     const at::Tensor anchors = at::cat({query_input.tensor.features().slice(1, 0, 3), key_input.tensor.features().slice(1, 0, 3)}, 0).index_select(0, foreground);
     const at::Tensor boxes = at::cat({float_matrix(batch.query.voxel_box, kBoxValues, dev), float_matrix(batch.key.voxel_box, kBoxValues, dev)}, 0).index_select(0, foreground);
     const double anchor = config_.anchor_size;
     const at::Tensor targets = encode_box_targets(anchors, boxes, BoxCoderParams{anchor, anchor, anchor, 1e-5});
-    box_sum = smooth_l1(prediction.index_select(0, foreground), targets, config_.smooth_l1_beta).sum();
+    box_sum = smooth_l1(prediction, targets, config_.smooth_l1_beta).sum();
     foreground_rows = foreground.size(0);
   }
 

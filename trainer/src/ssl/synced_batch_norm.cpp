@@ -11,6 +11,7 @@
 
 #include "psa/common/error.hpp"
 #include "psa/trainer/distributed/sync_batch_norm.hpp"
+#include "psa/trainer/sparse_features.hpp"
 #include "tensor_checks.hpp"
 
 namespace psa::trainer {
@@ -32,9 +33,10 @@ at::Tensor SyncedBatchNorm1dImpl::forward(const at::Tensor& x, const Collectives
   const auto shape = [&](const at::Tensor& t) { return t.view({1, channels_}); };
   if (!is_training()) return (x - shape(running_mean_)) * shape(at::rsqrt(running_var_ + eps_)) * shape(weight_) + shape(bias_);
 
-  // The same statistics as the backbone's synchronised batch norm (one implementation for both).
+  // The backbone's batch norm rules (one implementation for both): torch's kernel in one process, synchronised
+  // statistics over every rank otherwise.
   const BatchNormState state{weight_, bias_, running_mean_, running_var_, /*training=*/true, momentum_, eps_, &collectives};
-  return sync_batch_norm(x, state, collectives);
+  return batch_norm_rows(x, state);
 }
 
 }  // namespace psa::trainer

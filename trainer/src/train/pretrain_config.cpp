@@ -46,6 +46,8 @@ struct Binding {
     model.add("box_head_hidden", &m.box_head_hidden, "box head hidden width");
     model.add("anchor_size", &m.anchor_size, "cubic anchor edge, m");
     model.add("key_view_regression_grad", &m.key_view_regression_grad, "key-view box loss also trains the backbone (extra pass)");
+    model.add("box_head_foreground_only", &m.box_head_foreground_only,
+              "box head on foreground voxels only (true) or on every voxel as the reference code (false)");
     model.add("delta_heads", &m.delta_heads, "sc-delta heads (delta heading and scale)");
     model.add("delta_weight", &m.delta_weight, "weight of the delta loss");
     model.add("delta_hidden", &m.delta_hidden, "delta MLP hidden width");

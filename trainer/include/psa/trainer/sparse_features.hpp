@@ -28,6 +28,9 @@ struct BatchNormState {
 // tensor passes through unchanged, except under synchronised statistics with several ranks, where every rank
 // must take part in the collectives.
 SparseTensor batch_norm(const SparseTensor& x, const BatchNormState& state);
+// The same on a plain [rows, C] matrix (the heads' batch norms): torch's kernel in one process, the
+// synchronised statistics with several ranks, and the one-row rule.
+at::Tensor batch_norm_rows(const at::Tensor& features, const BatchNormState& state);
 
 // Concatenates features along channels; every tensor must have the same sites (same manager and stride).
 SparseTensor cat_features(const std::vector<SparseTensor>& parts);

@@ -32,6 +32,10 @@ struct PretrainModelConfig {
   double box_weight = 0.5;                          // point_box_weight (digest §1.5)
   double smooth_l1_beta = 1.0 / 9.0;                // smooth-L1 beta of the box and delta losses (digest §1.5)
   int box_head_hidden = 256;                        // REG_FC [256, 256] (digest §1.5)
+  // true: the box head runs on the foreground voxels only (the only rows its loss reads), so its batch-norm
+  // statistics are over them; a third of the voxels on our data, and a third of the head's cost. false: every
+  // voxel of both views, as the reference code's point head (statistics over all voxels).
+  bool box_head_foreground_only = true;
   double anchor_size = 1.0;                         // edge of the cubic anchor in metres (mean_size [[1, 1, 1]])
   // false (reference, digest §11.6): the key view's features come from the no-grad key encoder, so its half of
   // the box loss trains only the head. true: the key view also runs through the query backbone (one more
