@@ -42,6 +42,24 @@ TEST(MinkUNet, ReferenceHas21_72MParameters) {
   EXPECT_EQ(net->named_buffers().size() * 3, net->named_parameters().size() * 2);
 }
 
+TEST(MinkUNet, NamedVariants) {
+  for (const std::string& name : minkunet_variant_names()) EXPECT_NO_THROW(minkunet_variant(name).validate()) << name;
+  EXPECT_EQ(minkunet_variant("cpu"), MinkUNetConfig::cpu());
+  EXPECT_EQ(minkunet_variant("minkunet14", 3).in_channels, 3);
+  const MinkUNet cpu(MinkUNetConfig::cpu());
+  EXPECT_EQ(cpu->output_channels(), 48);
+  // Half of minkunet14's widths: about a quarter of its parameters.
+  const double ratio = static_cast<double>(cpu->parameter_count()) / static_cast<double>(MinkUNet(MinkUNetConfig::minkunet14())->parameter_count());
+  EXPECT_GT(ratio, 0.2);
+  EXPECT_LT(ratio, 0.3);
+  try {
+    (void)minkunet_variant("huge");
+    FAIL() << "expected a usage error";
+  } catch (const UsageError& e) {
+    EXPECT_NE(std::string(e.what()).find("reference, minkunet14, cpu, tiny"), std::string::npos) << e.what();
+  }
+}
+
 TEST(MinkUNet, ConfigValidation) {
   MinkUNetConfig c = MinkUNetConfig::tiny();
   c.widths.pop_back();

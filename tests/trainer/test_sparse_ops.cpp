@@ -1,11 +1,13 @@
 // Pooling against a naive loop (values and gradients, both compute paths) and the feature-wise operators.
 #include <ATen/ATen.h>
+#include <ATen/Parallel.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <limits>
 
 #include "psa/common/error.hpp"
+#include "psa/trainer/hashed_dropout.hpp"
 #include "psa/trainer/pooling.hpp"
 #include "psa/trainer/sparse_features.hpp"
 #include "trainer_test_util.hpp"
@@ -136,6 +138,52 @@ TEST(FeatureOps, ReluDropoutCatAndAdd) {
   EXPECT_THROW(cat_features({a, coarse}), Error);
   EXPECT_TRUE(add_features(a, a).features().equal(a.features() * 2));
   EXPECT_THROW(add_features(a, b), Error);
+}
+
+}  // namespace
+}  // namespace psa::trainer
+
+namespace psa::trainer {
+namespace {
+
+TEST(HashedDropout, KeepsTheRightShareScalesAndBackpropagatesTheSameMask) {
+  at::manual_seed(3);
+  const at::Tensor x = (at::rand({20000, 24}) + 0.5).requires_grad_();  // no zeros, so a zero output means dropped
+  const at::Tensor y = hashed_dropout(x, 0.4, true);
+  const at::Tensor kept = y.detach().ne(0);
+  const double share = kept.to(at::kDouble).mean().item<double>();
+  EXPECT_NEAR(share, 0.6, 0.005);  // 480 000 draws: the standard deviation is 0.0007
+  EXPECT_LE((y.detach().masked_select(kept) - x.detach().masked_select(kept) / 0.6).abs().max().item<double>(), 1e-5);
+  // Columns and rows are equally affected (no stride pattern in the hash).
+  const at::Tensor per_column = kept.to(at::kDouble).mean(0);
+  EXPECT_LT((per_column - 0.6).abs().max().item<double>(), 0.02);
+  y.sum().backward();
+  EXPECT_TRUE(x.grad().ne(0).equal(kept));  // the backward recomputes the very same mask
+  EXPECT_LE((x.grad().masked_select(kept) - 1.0 / 0.6).abs().max().item<double>(), 1e-5);
+}
+
+TEST(HashedDropout, SeededByTorchAndIndependentOfThreads) {
+  const at::Tensor x = at::rand({5000, 16}) + 0.5;
+  const int threads = at::get_num_threads();
+  at::manual_seed(9);
+  at::set_num_threads(1);
+  const at::Tensor one = hashed_dropout(x, 0.3, true);
+  at::manual_seed(9);
+  at::set_num_threads(2);
+  const at::Tensor two = hashed_dropout(x, 0.3, true);
+  at::set_num_threads(threads);
+  EXPECT_TRUE(one.equal(two));
+  EXPECT_FALSE(hashed_dropout(x, 0.3, true).equal(two));  // the next draw is another mask
+}
+
+TEST(HashedDropout, EdgeCases) {
+  const at::Tensor x = at::randn({7, 3});
+  EXPECT_TRUE(hashed_dropout(x, 0.5, false).equal(x));
+  EXPECT_TRUE(hashed_dropout(x, 0.0, true).equal(x));
+  EXPECT_TRUE(hashed_dropout(x, 1.0, true).equal(at::zeros_like(x)));
+  EXPECT_EQ(hashed_dropout(at::zeros({0, 3}), 0.5, true).size(0), 0);
+  EXPECT_THROW(hashed_dropout(x, -0.1, true), UsageError);
+  EXPECT_THROW(hashed_dropout(x, std::nan(""), true), UsageError);
 }
 
 }  // namespace

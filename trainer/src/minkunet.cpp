@@ -30,17 +30,24 @@ MinkUNetConfig MinkUNetConfig::minkunet14(int in_channels) {
   return c;
 }
 
+MinkUNetConfig MinkUNetConfig::cpu(int in_channels) {
+  MinkUNetConfig c = minkunet14(in_channels);
+  c.widths = {16, 16, 32, 64, 128, 128, 64, 48, 48};
+  return c;
+}
+
 MinkUNetConfig MinkUNetConfig::tiny(int in_channels) {
   MinkUNetConfig c = minkunet14(in_channels);
   c.widths = {8, 8, 16, 16, 16, 16, 16, 8, 8};
   return c;
 }
 
-std::vector<std::string> minkunet_variant_names() { return {"reference", "minkunet14", "tiny"}; }
+std::vector<std::string> minkunet_variant_names() { return {"reference", "minkunet14", "cpu", "tiny"}; }
 
 MinkUNetConfig minkunet_variant(const std::string& name, int in_channels) {
   if (name == "reference") return MinkUNetConfig::reference(in_channels);
   if (name == "minkunet14") return MinkUNetConfig::minkunet14(in_channels);
+  if (name == "cpu") return MinkUNetConfig::cpu(in_channels);
   if (name == "tiny") return MinkUNetConfig::tiny(in_channels);
   std::string names;
   for (const std::string& n : minkunet_variant_names()) names += (names.empty() ? "" : ", ") + n;

@@ -4,13 +4,13 @@
 #include <ATen/ops/mul.h>
 #include <ATen/ops/add.h>
 #include <ATen/ops/cat.h>
-#include <ATen/ops/dropout.h>
 #include <ATen/ops/relu.h>
 
 #include <string>
 
 #include "psa/common/error.hpp"
 #include "psa/trainer/distributed/sync_batch_norm.hpp"
+#include "psa/trainer/hashed_dropout.hpp"
 
 namespace psa::trainer {
 
@@ -29,8 +29,7 @@ void check_same_sites(const SparseTensor& a, const SparseTensor& b, const char* 
 SparseTensor relu(const SparseTensor& x) { return x.with_features(at::relu(x.features())); }
 
 SparseTensor dropout(const SparseTensor& x, double p, bool training) {
-  if (!(p >= 0.0 && p <= 1.0)) throw UsageError("dropout probability must lie in [0, 1], got " + std::to_string(p));
-  return x.with_features(at::dropout(x.features(), p, training));
+  return x.with_features(hashed_dropout(x.features(), p, training));
 }
 
 at::Tensor batch_norm_rows(const at::Tensor& features, const BatchNormState& state) {

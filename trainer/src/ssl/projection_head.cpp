@@ -1,12 +1,12 @@
 #include "psa/trainer/ssl/projection_head.hpp"
 
-#include <ATen/ops/dropout.h>
 #include <ATen/ops/relu.h>
 #include <torch/nn/modules/linear.h>
 
 #include <string>
 
 #include "psa/common/error.hpp"
+#include "psa/trainer/hashed_dropout.hpp"
 #include "psa/trainer/pooling.hpp"
 #include "tensor_checks.hpp"
 
@@ -27,7 +27,7 @@ ProjectionHeadImpl::ProjectionHeadImpl(ProjectionHeadConfig config) : config_(co
 
 at::Tensor ProjectionHeadImpl::forward(const at::Tensor& features, const at::Tensor& group, std::int64_t groups) {
   ssl_detail::require_matrix(features, config_.in_channels, "projection head input");
-  const at::Tensor dropped = at::dropout(features, config_.dropout, is_training());
+  const at::Tensor dropped = hashed_dropout(features, config_.dropout, is_training());
   const at::Tensor pooled = segment_max_pool(dropped, group, groups);
   return fc2_->forward(at::relu(fc1_->forward(pooled)));
 }

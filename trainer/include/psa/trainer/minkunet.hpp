@@ -27,6 +27,9 @@ struct MinkUNetConfig {
   static MinkUNetConfig minkunet14(int in_channels = 4);
   // A small variant for tests: narrow widths, one block per stage.
   static MinkUNetConfig tiny(int in_channels = 4);
+  // Sized for experiments on a few CPU cores: minkunet14's depth at half its widths (48 output features);
+  // about a quarter of its convolution FLOPs (docs/sparse-engine.md has the measured step times).
+  static MinkUNetConfig cpu(int in_channels = 4);
 
   // Throws psa::UsageError naming the field when sizes or values are invalid.
   void validate() const;
@@ -34,7 +37,7 @@ struct MinkUNetConfig {
   std::string describe() const;  // "in 4, widths [32, ...], blocks [2, ...]"
 };
 
-// The named variants (minkunet_variant_names(): reference, minkunet14, tiny) with `in_channels` inputs;
+// The named variants (minkunet_variant_names(): reference, minkunet14, cpu, tiny) with `in_channels` inputs;
 // psa::UsageError listing the names for any other.
 MinkUNetConfig minkunet_variant(const std::string& name, int in_channels = 4);
 std::vector<std::string> minkunet_variant_names();
