@@ -16,7 +16,7 @@ bool keep_freed_memory_for_reuse() {
   // unmapped every time; without mmap they come from the heap and stay for reuse. Arenas of other threads fall
   // back to the main heap for blocks larger than their own heaps.
   ok = mallopt(M_MMAP_MAX, 0) == 1 && ok;
-  ok = mallopt(M_TRIM_THRESHOLD, 1 << 30) == 1 && ok;
+  ok = mallopt(M_TRIM_THRESHOLD, -1) == 1 && ok;  // never trim: a training step frees more than 1 GiB and faulted it in again
   ok = mallopt(M_TOP_PAD, 64 << 20) == 1 && ok;
   return ok;
 #else

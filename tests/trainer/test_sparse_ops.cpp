@@ -3,12 +3,15 @@
 #include <ATen/Parallel.h>
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cmath>
+#include <vector>
 #include <limits>
 
 #include "psa/common/error.hpp"
 #include "psa/trainer/hashed_dropout.hpp"
 #include "psa/trainer/pooling.hpp"
+#include "psa/trainer/row_linear.hpp"
 #include "psa/trainer/sparse_features.hpp"
 #include "trainer_test_util.hpp"
 
@@ -184,6 +187,68 @@ TEST(HashedDropout, EdgeCases) {
   EXPECT_EQ(hashed_dropout(at::zeros({0, 3}), 0.5, true).size(0), 0);
   EXPECT_THROW(hashed_dropout(x, -0.1, true), UsageError);
   EXPECT_THROW(hashed_dropout(x, std::nan(""), true), UsageError);
+}
+
+}  // namespace
+}  // namespace psa::trainer
+
+namespace psa::trainer {
+namespace {
+
+// row_linear against at::linear: values and all three gradients, with and without bias, at tile-edge sizes.
+void expect_like_linear(std::int64_t rows, std::int64_t in, std::int64_t out, bool with_bias, at::ScalarType dtype, double tolerance) {
+  const auto options = at::TensorOptions().dtype(dtype);
+  const at::Tensor x0 = at::randn({rows, in}, options), w0 = at::randn({out, in}, options), b0 = at::randn({out}, options);
+  const at::Tensor g = at::randn({rows, out}, options);
+  std::array<at::Tensor, 4> results[2];
+  for (int ours = 0; ours < 2; ++ours) {
+    const at::Tensor x = x0.clone().requires_grad_(), w = w0.clone().requires_grad_(), b = b0.clone().requires_grad_();
+    const at::Tensor y = ours ? row_linear(x, w, with_bias ? b : at::Tensor()) : at::linear(x, w, with_bias ? b : at::Tensor());
+    (y * g).sum().backward();
+    results[ours] = {y.detach(), x.grad(), w.grad(), with_bias ? b.grad() : at::zeros({out}, options)};
+  }
+  for (int i = 0; i < 4; ++i) {
+    const double scale = std::max(1.0, results[0][static_cast<std::size_t>(i)].abs().max().item<double>());
+    EXPECT_LE(test_util::max_abs_diff(results[1][static_cast<std::size_t>(i)], results[0][static_cast<std::size_t>(i)]), tolerance * scale)
+        << "output " << i << " rows " << rows << " in " << in << " out " << out << " bias " << with_bias;
+  }
+}
+
+TEST(RowLinear, MatchesTorchLinear) {
+  at::manual_seed(4);
+  for (const auto& [rows, in, out] : std::vector<std::array<std::int64_t, 3>>{{1, 1, 1}, {5, 96, 256}, {3000, 96, 256}, {777, 256, 8}, {64, 17, 33}})
+    for (bool bias : {false, true}) {
+      expect_like_linear(rows, in, out, bias, at::kFloat, 2e-5);
+      expect_like_linear(rows, in, out, bias, at::kDouble, 1e-12);
+    }
+}
+
+TEST(RowLinear, NoRowsAndBadShapes) {
+  const at::Tensor x = at::zeros({0, 4}).requires_grad_(), w = at::randn({3, 4}).requires_grad_();
+  const at::Tensor y = row_linear(x, w, at::Tensor());
+  EXPECT_EQ(y.size(0), 0);
+  EXPECT_EQ(y.size(1), 3);
+  y.sum().backward();
+  EXPECT_EQ(w.grad().abs().sum().item<double>(), 0.0);
+  EXPECT_THROW(row_linear(at::randn({2, 5}), w, at::Tensor()), Error);
+  EXPECT_THROW(row_linear(at::randn({2, 4}), w, at::randn({4})), Error);
+}
+
+TEST(RowLinear, SameBitsForAnyThreadCount) {
+  at::manual_seed(8);
+  const at::Tensor x0 = at::randn({5000, 96}), w0 = at::randn({256, 96}), g = at::randn({5000, 256});
+  std::array<at::Tensor, 3> first;
+  const int threads = at::get_num_threads();
+  for (int t : {1, 2, 3}) {
+    at::set_num_threads(t);
+    const at::Tensor x = x0.clone().requires_grad_(), w = w0.clone().requires_grad_();
+    const at::Tensor y = row_linear(x, w, at::Tensor());
+    (y * g).sum().backward();
+    const std::array<at::Tensor, 3> now = {y.detach(), x.grad(), w.grad()};
+    if (t == 1) first = now;
+    for (int i = 0; i < 3; ++i) EXPECT_TRUE(now[static_cast<std::size_t>(i)].equal(first[static_cast<std::size_t>(i)])) << t << " threads, output " << i;
+  }
+  at::set_num_threads(threads);
 }
 
 }  // namespace

@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <map>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "psa/common/cli.hpp"
@@ -82,29 +83,46 @@ int main(int argc, char** argv) {
   int steps = 5, warmup = 1;
   std::vector<std::string> methods = {"sc", "psa-sc"};
   std::string trace_dir;
+  int rounds = 1;
   app.add_option("--dataset", dataset, "Dataset folder")->required();
   app.add_option("--clusters", clusters, "Cluster caches")->required();
   app.add_option("--boxes", boxes, "Box caches")->required();
   app.add_option("--steps", steps, "Measured steps per method");
   app.add_option("--warmup", warmup, "Unmeasured steps first");
   app.add_option("--scratch", scratch, "Scratch folder for the runs");
+  app.add_option("--rounds", rounds, "Fresh runs per method, alternating methods; means over all of them")->check(CLI::PositiveNumber);
   app.add_option("--methods", methods, "Methods to time; the ratio needs sc and psa-sc")->delimiter(',');
   app.add_option("--trace", trace_dir, "Write a Chrome trace of torch's operators per method here (slows the run)");
   return psa::cli::run(app, argc, argv, common, [&]() -> int {
     const psa::config::Tree base = common.config_tree();
     const PretrainDataPaths paths{dataset, clusters, boxes};
-    std::map<std::string, Timing> results;
-    for (const std::string& method : methods) results[method] = measure(base, method, paths, warmup, steps, scratch, trace_dir);
+    // Rounds alternate the methods, so a slow spell of a shared machine hits both; each round is a fresh run.
+    std::map<std::string, std::vector<Timing>> results;
+    std::vector<double> ratios;
+    for (int round = 0; round < rounds; ++round) {
+      for (const std::string& method : methods) results[method].push_back(measure(base, method, paths, warmup, steps, scratch, trace_dir));
+      if (results.count("sc") && results.count("psa-sc")) {
+        ratios.push_back(results["psa-sc"].back().total() / results["sc"].back().total());
+        if (rounds > 1) std::printf("round %d: sc %.1f ms, psa-sc %.1f ms, ratio %.3f\n", round + 1, results["sc"].back().total(), results["psa-sc"].back().total(), ratios.back());
+      }
+    }
     std::printf("%-8s %10s %10s %10s %10s %10s %10s %12s\n", "method", "data_ms", "(load_ms)", "fwd_ms", "bwd_ms", "step_ms", "total_ms",
                 "voxels/step");
+    std::map<std::string, Timing> mean;
     for (const std::string& method : methods) {
-      const Timing& t = results[method];
+      Timing& t = mean[method];
+      for (const Timing& r : results[method])
+        for (auto [sum, value] : {std::pair{&t.data, r.data}, {&t.load, r.load}, {&t.forward, r.forward}, {&t.backward, r.backward}, {&t.step, r.step},
+                                  {&t.voxels, r.voxels}})
+          *sum += value / rounds;
       std::printf("%-8s %10.1f %10.1f %10.1f %10.1f %10.1f %10.1f %12.0f\n", method.c_str(), t.data, t.load, t.forward, t.backward, t.step,
                   t.total(), t.voxels);
     }
-    if (!results.count("sc") || !results.count("psa-sc")) return 0;
-    const double ratio = results["psa-sc"].total() / results["sc"].total();
-    std::printf("psa-sc / sc per-step time: %.3f (%+.1f%%; paper: 2.75 / 4.1 = 0.671, -33%%)\n", ratio, (ratio - 1) * 100);
+    if (ratios.empty()) return 0;
+    std::sort(ratios.begin(), ratios.end());
+    const double ratio = mean["psa-sc"].total() / mean["sc"].total();
+    std::printf("psa-sc / sc per-step time: %.3f (%+.1f%%; median of %zu rounds %.3f; paper: 2.75 / 4.1 = 0.671, -33%%)\n", ratio, (ratio - 1) * 100,
+                ratios.size(), ratios[ratios.size() / 2]);
     return 0;
   });
 }

@@ -32,6 +32,7 @@
 #include <cstring>
 #include <string>
 
+#include "cpu_tasks.hpp"
 #include "kernels/row_gemm.hpp"
 #include "psa/common/error.hpp"
 
@@ -103,31 +104,9 @@ Walk walk_writing(const KernelMap& map, bool write_outputs) {
   return {map.out_index_by_in.data_ptr<std::int64_t>(), map.in_index_by_in.data_ptr<std::int64_t>(), map.in_rows};
 }
 
-// Threads one call may use; 1 when the call itself runs inside a parallel region (at::parallel_for then runs
-// inline on the calling thread).
-std::int64_t worker_slots() { return at::in_parallel_region() ? 1 : at::get_num_threads(); }
-
-// Runs body(slot, task) for task in [0, tasks) on the intra-op threads, which take tasks from a shared counter:
-// a thread the OS has descheduled (the machine is shared) delays only its current task, not a fixed share of
-// the work. `slot` is below worker_slots(). Results must not depend on which thread ran a task.
-template <typename Body>
-void run_tasks(std::int64_t tasks, const Body& body) {
-  const std::int64_t threads = std::min(worker_slots(), tasks);
-  if (threads <= 1) {
-    for (std::int64_t t = 0; t < tasks; ++t) body(0, t);
-    return;
-  }
-  std::atomic<std::int64_t> next{0};
-  at::parallel_for(0, threads, 1, [&](std::int64_t, std::int64_t) {
-    at::NoGradGuard no_grad;  // OpenMP workers do not inherit the caller's grad mode
-    const std::int64_t slot = at::get_thread_num();
-    if (slot >= threads) throw Error("sparse conv: worker " + std::to_string(slot) + " outside a pool of " + std::to_string(threads));
-    for (std::int64_t t = next++; t < tasks; t = next++) body(slot, t);
-  });
-}
-
-// Tasks of contiguous written rows: enough that two threads stay busy when one is descheduled for a while.
-std::int64_t row_task_count(std::int64_t rows) { return std::clamp<std::int64_t>(rows / 256, 1, 8 * std::max<std::int64_t>(worker_slots(), 1)); }
+using cpu_tasks::row_task_count;
+using cpu_tasks::run_tasks;
+using cpu_tasks::worker_slots;
 
 struct PairRange {
   std::int64_t first = 0, last = 0;  // pair indices [first, last) of one offset

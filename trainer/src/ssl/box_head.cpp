@@ -6,6 +6,7 @@
 #include <string>
 
 #include "psa/common/error.hpp"
+#include "psa/trainer/row_linear.hpp"
 #include "tensor_checks.hpp"
 
 namespace psa::trainer {
@@ -27,9 +28,10 @@ BoxHeadImpl::BoxHeadImpl(BoxHeadConfig config) : config_(config) {
 
 at::Tensor BoxHeadImpl::forward(const at::Tensor& features, const Collectives& collectives) {
   ssl_detail::require_matrix(features, config_.in_channels, "box head input");
-  at::Tensor x = at::relu(bn1_->forward(fc1_->forward(features), collectives));
-  x = at::relu(bn2_->forward(fc2_->forward(x), collectives));
-  return out_->forward(x);
+  // The Linear modules hold the parameters; row_linear runs them on the AVX-512 row kernels where it can.
+  at::Tensor x = at::relu(bn1_->forward(row_linear(features, fc1_->weight, fc1_->bias), collectives));
+  x = at::relu(bn2_->forward(row_linear(x, fc2_->weight, fc2_->bias), collectives));
+  return row_linear(x, out_->weight, out_->bias);
 }
 
 }  // namespace psa::trainer
