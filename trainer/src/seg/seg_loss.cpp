@@ -25,7 +25,8 @@ void check_pair(const at::Tensor& scores, const at::Tensor& labels, const char* 
 }  // namespace
 
 at::Tensor lovasz_grad(const at::Tensor& sorted_foreground) {
-  const at::Tensor gts = sorted_foreground.sum();
+  // Column-wise along dim 0, so one call serves every class of a [points, classes] matrix.
+  const at::Tensor gts = sorted_foreground.sum(0, /*keepdim=*/true);
   const at::Tensor intersection = gts - sorted_foreground.cumsum(0);
   const at::Tensor union_ = gts + (1 - sorted_foreground).cumsum(0);
   at::Tensor jaccard = 1 - intersection / union_;
@@ -45,19 +46,15 @@ at::Tensor lovasz_softmax(const at::Tensor& probabilities, const at::Tensor& lab
   }
   if (probs.size(0) == 0) return probabilities.sum() * 0;
   const std::int64_t classes = probs.size(1);
-  // Only classes present in the labels contribute (the reference's classes='present').
-  const at::Tensor present = at::bincount(y, {}, classes).cpu();
-  const std::int64_t* counts = present.data_ptr<std::int64_t>();
-  std::vector<at::Tensor> losses;
-  for (std::int64_t c = 0; c < classes; ++c) {
-    if (counts[c] == 0) continue;
-    const at::Tensor foreground = (y == c).to(probs.scalar_type());
-    const at::Tensor errors = (foreground - probs.select(1, c)).abs();
-    const auto [sorted_errors, order] = errors.sort(0, /*descending=*/true);
-    losses.push_back(at::dot(sorted_errors, lovasz_grad(foreground.index_select(0, order))));
-  }
-  if (losses.empty()) return probabilities.sum() * 0;
-  return at::stack(losses).mean();
+  // Only classes present in the labels contribute (the reference's classes='present'). All of them go through
+  // one [points, present classes] sort and cumsum, which torch runs on every thread, instead of a serial
+  // per-class loop (about 100 ms per fine-tuning step of 66 k voxels and 20 classes).
+  const at::Tensor present = at::nonzero(at::bincount(y, {}, classes).gt(0)).squeeze(1);
+  if (present.size(0) == 0) return probabilities.sum() * 0;
+  const at::Tensor foreground = at::one_hot(y, classes).index_select(1, present).to(probs.scalar_type());
+  const at::Tensor errors = (foreground - probs.index_select(1, present)).abs();
+  const auto [sorted_errors, order] = errors.sort(0, /*descending=*/true);
+  return (sorted_errors * lovasz_grad(foreground.gather(0, order))).sum(0).mean();
 }
 
 SegLoss segmentation_loss(const at::Tensor& logits, const at::Tensor& labels, const SegLossParams& params) {
