@@ -120,6 +120,7 @@ int main(int argc, char** argv) {
   std::string json_path;
   std::int64_t chunk_rows = 0;
   bool default_allocator = false, skip_tensor_ops = false, skip_net = false;
+  std::string gemm_name = "automatic";
   app.add_option("--frame", frame, "KITTI .bin scan (float32 x, y, z, intensity)");
   app.add_option("--voxel", voxel, "voxel size in metres");
   app.add_option("--repeats", repeats, "timed runs per number (median reported)");
@@ -128,6 +129,8 @@ int main(int argc, char** argv) {
   app.add_option("--net-voxels", net_voxels, "voxel cap for the MinkUNet scan");
   app.add_option("--json", json_path, "also write the numbers as JSON here");
   app.add_option("--chunk-rows", chunk_rows, "pairs per CPU-kernel chunk (0 = sized for L2)");
+  app.add_option("--gemm", gemm_name, "CPU GEMM: automatic, fused (AVX-512 row kernels) or blas (gather + OpenBLAS)")
+      ->check(CLI::IsMember({"automatic", "fused", "blas"}));
   app.add_flag("--default-allocator", default_allocator, "leave glibc malloc as it is (fresh tensors page-fault)");
   app.add_flag("--skip-tensor-ops", skip_tensor_ops, "do not time the device-agnostic tensor-op path");
   app.add_flag("--skip-net", skip_net, "do not time MinkUNet");
@@ -135,11 +138,13 @@ int main(int argc, char** argv) {
 
   try {
     if (!default_allocator) keep_freed_memory_for_reuse();
+    const CpuGemm gemm = resolve_cpu_gemm(gemm_name == "fused" ? CpuGemm::fused : gemm_name == "blas" ? CpuGemm::blas : CpuGemm::automatic);
+    const EngineOptions engine{KernelMapMethod::automatic, ComputeBackend::automatic, chunk_rows, gemm};
     const psa::PointCloud cloud = read_kitti_bin(frame);
     VoxelizeParams vp;
     vp.voxel_size = voxel;
     const Voxelization vox = voxelize(cloud, vp);
-    const VoxelBatch batch = make_voxel_batch({&vox}, at::TensorOptions().dtype(at::kFloat), EngineOptions{KernelMapMethod::automatic, ComputeBackend::automatic, chunk_rows});
+    const VoxelBatch batch = make_voxel_batch({&vox}, at::TensorOptions().dtype(at::kFloat), engine);
     const at::Tensor coords = batch.tensor.coordinates();
     const std::int64_t n = vox.voxels();
 
@@ -147,13 +152,16 @@ int main(int argc, char** argv) {
     json << "{\"frame\": \"" << frame << "\", \"points\": " << cloud.size() << ", \"voxels\": " << n << ", \"voxel_size\": " << voxel
          << ", \"repeats\": " << repeats << ", \"allocator\": \"" << (default_allocator ? "glibc default" : "keep_freed_memory_for_reuse")
          << "\", \"load_before\": \"" << load_average() << "\", \"runs\": [";
-    std::printf("frame %s: %zu points -> %lld voxels at %.3g m; load average %s\n", frame.c_str(), cloud.size(), static_cast<long long>(n), voxel,
-                load_average().c_str());
+    std::printf("frame %s: %zu points -> %lld voxels at %.3g m; CPU GEMM %s; load average %s\n", frame.c_str(), cloud.size(), static_cast<long long>(n),
+                voxel, to_string(gemm), load_average().c_str());
+    // Per thread count: each conv width's forward + backward, and MinkUNet's forward + backward (the summary).
+    std::vector<std::pair<int, std::vector<double>>> summary;
 
     bool first_run = true;
     for (int t : threads) {
       set_compute_threads(t);
       std::printf("\n== %d thread(s) ==\n", compute_threads());
+      summary.emplace_back(t, std::vector<double>{});
       json << (first_run ? "" : ", ") << "{\"threads\": " << t;
       first_run = false;
 
@@ -209,6 +217,7 @@ int main(int argc, char** argv) {
             (void)sparse_conv(slow, w, {});
           });
         }
+        summary.back().second.push_back(fwd + bwd);
         const double fwd_gflops = flops / fwd / 1e6, bwd_gflops = 2 * flops / bwd / 1e6, mm_gflops = flops / mm / 1e6;
         std::printf("conv 3^3 C=%3d: forward %7.2f ms (%6.1f GFLOP/s, %3.0f%% of mm)  backward %7.2f ms (%6.1f GFLOP/s)  mm %6.2f ms (%6.1f GFLOP/s)",
                     c, fwd, fwd_gflops, 100 * fwd_gflops / mm_gflops, bwd, bwd_gflops, mm, mm_gflops);
@@ -230,19 +239,20 @@ int main(int argc, char** argv) {
         double forward_ms = 0, step_ms = 0;
         forward_ms = median_ms(std::max(3, repeats / 2), 1, [&] {
           at::NoGradGuard no_grad;
-          const VoxelBatch b = make_voxel_batch({&small}, at::TensorOptions().dtype(at::kFloat));
+          const VoxelBatch b = make_voxel_batch({&small}, at::TensorOptions().dtype(at::kFloat), engine);
           (void)net->forward(b.tensor);
         });
         step_ms = median_ms(std::max(3, repeats / 2), 1, [&] {
-          const VoxelBatch b = make_voxel_batch({&small}, at::TensorOptions().dtype(at::kFloat));
+          const VoxelBatch b = make_voxel_batch({&small}, at::TensorOptions().dtype(at::kFloat), engine);
           const SparseTensor out = net->forward(b.tensor);
           out.features().square().mean().backward();
         });
-        const VoxelBatch probe = make_voxel_batch({&small}, at::TensorOptions().dtype(at::kFloat));
+        const VoxelBatch probe = make_voxel_batch({&small}, at::TensorOptions().dtype(at::kFloat), engine);
         {
           at::NoGradGuard no_grad;
           (void)net->forward(probe.tensor);
         }
+        summary.back().second.push_back(step_ms);
         const double gflop = minkunet_forward_flops(net->config(), *probe.tensor.manager()) / 1e9;
         std::printf("MinkUNet (%.2f M params) on %lld voxels (%.1f GFLOP forward): forward %.1f ms (%.1f GFLOP/s), forward+backward %.1f ms (%.1f GFLOP/s); "
                     "coordinate levels and kernel maps included\n",
@@ -259,6 +269,16 @@ int main(int argc, char** argv) {
       json << "}";
     }
     json << "], \"load_after\": \"" << load_average() << "\"}\n";
+    // Speed-ups against the first thread count, forward + backward, all measured in this run.
+    std::printf("\nforward + backward speed-up over %d thread(s), this run:\n", summary.front().first);
+    for (std::size_t i = 1; i < summary.size(); ++i) {
+      std::printf("  %d threads:", summary[i].first);
+      for (std::size_t k = 0; k < summary[i].second.size(); ++k) {
+        const bool net = !skip_net && k + 1 == summary[i].second.size();
+        std::printf(" %s %.2fx", net ? "MinkUNet" : ("conv C=" + std::to_string(channels[k])).c_str(), summary.front().second[k] / summary[i].second[k]);
+      }
+      std::printf("\n");
+    }
     std::printf("\nload average after: %s\n", load_average().c_str());
     if (!json_path.empty()) psa::write_file_atomic(json_path, json.str());
   } catch (const std::exception& e) {
