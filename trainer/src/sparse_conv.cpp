@@ -220,28 +220,34 @@ void propagate_backward_blas(const at::Tensor& x, const at::Tensor& w, const at:
 
 // ---- fused: our AVX-512 row kernels read the rows, multiply and add into the written rows in one pass ----
 
-// y = conv(x): every row task starts its rows from the identity tap (or zero) and adds the other offsets in
-// offset order. Each row's value is a fixed sequence of operations, whatever the task split.
+// Rows [row0, row1) of `out` (width n) start from the identity tap (or zero) and add every other offset's pairs
+// that write them, in offset order: `in` has rows of width k, `w` holds one [k, n] slice per offset. Each row's
+// value is a fixed sequence of operations, whatever the task split. Used by the forward (x -> y) and by the
+// feature gradient (grad_y -> grad_x with the transposed slices).
+template <typename T>
+void accumulate_rows(const KernelMap& map, const Walk& walk, std::int64_t row0, std::int64_t row1, const T* in, std::int64_t k, const T* w,
+                     std::int64_t n, T* out) {
+  const std::int64_t id = map.identity_offset;
+  if (id >= 0)
+    kernels::gemm_rows_avx512<T>(row1 - row0, n, k, in + row0 * k, k, nullptr, w + id * k * n, n, out + row0 * n, n, nullptr, false);
+  else
+    std::memset(out + row0 * n, 0, static_cast<std::size_t>((row1 - row0) * n) * sizeof(T));
+  for (std::int64_t offset = 0; offset < map.kernel_volume; ++offset) {
+    if (offset == id) continue;
+    const PairRange r = pairs_writing(map, walk, offset, row0, row1);
+    if (r.last > r.first)
+      kernels::gemm_rows_avx512<T>(r.last - r.first, n, k, in, k, walk.read + r.first, w + offset * k * n, n, out, n, walk.write + r.first, true);
+  }
+}
+
+// y = conv(x) in row tasks.
 template <typename T>
 void forward_fused(const at::Tensor& x, const at::Tensor& w, const KernelMap& map, MapDirection direction, at::Tensor& y) {
   const Walk walk = walk_writing(map, direction == MapDirection::forward);
-  const std::int64_t cin = x.size(1), cout = w.size(2), id = map.identity_offset;
-  const T* xp = x.data_ptr<T>();
-  const T* wp = w.data_ptr<T>();
-  T* yp = y.data_ptr<T>();
   const std::int64_t tasks = row_task_count(walk.write_rows);
   run_tasks(tasks, [&](std::int64_t, std::int64_t t) {
-    const std::int64_t row0 = walk.write_rows * t / tasks, row1 = walk.write_rows * (t + 1) / tasks;
-    if (id >= 0)
-      kernels::gemm_rows_avx512<T>(row1 - row0, cout, cin, xp + row0 * cin, cin, nullptr, wp + id * cin * cout, cout, yp + row0 * cout, cout, nullptr, false);
-    else
-      std::memset(yp + row0 * cout, 0, static_cast<std::size_t>((row1 - row0) * cout) * sizeof(T));
-    for (std::int64_t k = 0; k < map.kernel_volume; ++k) {
-      if (k == id) continue;
-      const PairRange r = pairs_writing(map, walk, k, row0, row1);
-      if (r.last > r.first)
-        kernels::gemm_rows_avx512<T>(r.last - r.first, cout, cin, xp, cin, walk.read + r.first, wp + k * cin * cout, cout, yp, cout, walk.write + r.first, true);
-    }
+    accumulate_rows<T>(map, walk, walk.write_rows * t / tasks, walk.write_rows * (t + 1) / tasks, x.data_ptr<T>(), x.size(1), w.data_ptr<T>(), w.size(2),
+                       y.data_ptr<T>());
   });
 }
 
@@ -286,17 +292,7 @@ void backward_fused(const at::Tensor& x, const at::Tensor& w, const at::Tensor& 
       return;
     }
     const std::int64_t task = t - weight_tasks;
-    const std::int64_t row0 = to_x.write_rows * task / row_tasks, row1 = to_x.write_rows * (task + 1) / row_tasks;
-    if (id >= 0)
-      kernels::gemm_rows_avx512<T>(row1 - row0, cin, cout, gyp + row0 * cout, cout, nullptr, wtp + id * cout * cin, cin, gxp + row0 * cin, cin, nullptr, false);
-    else
-      std::memset(gxp + row0 * cin, 0, static_cast<std::size_t>((row1 - row0) * cin) * sizeof(T));
-    for (std::int64_t k = 0; k < map.kernel_volume; ++k) {
-      if (k == id) continue;
-      const PairRange r = pairs_writing(map, to_x, k, row0, row1);
-      if (r.last > r.first)
-        kernels::gemm_rows_avx512<T>(r.last - r.first, cin, cout, gyp, cout, to_x.read + r.first, wtp + k * cout * cin, cin, gxp, cin, to_x.write + r.first, true);
-    }
+    accumulate_rows<T>(map, to_x, to_x.write_rows * task / row_tasks, to_x.write_rows * (task + 1) / row_tasks, gyp, cout, wtp, cin, gxp);
   });
 }
 

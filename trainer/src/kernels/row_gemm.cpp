@@ -80,10 +80,35 @@ PSA_INLINE void write_tile(typename L::Reg (&acc)[MR][NV], typename L::Scalar* c
     }
 }
 
-// MR rows x NV vectors of C = A rows (given by pointers) times B[0:k, col0 + ...].
-template <typename L, int MR, int NV>
-void tile_rows(const typename L::Scalar* const* a_row, std::int64_t k, const typename L::Scalar* b, std::int64_t ldb,
-               typename L::Scalar* const* c_row, int tail, bool accumulate) {
+// The two ways a tile walks its steps. At step s each of its MR rows broadcasts one scalar of A and all rows
+// share NV vectors of one row of B.
+//   RowSteps (C = A B, A rows gathered): step p reads A[row r][p] and B[p].
+//   PairSteps (C += A^T B over gathered pairs, the weight gradient): step i reads A[pair i][c0 + r] and B[pair i].
+template <typename S>
+struct RowSteps {
+  const S* const* a_row;  // the tile's MR rows of A
+  const S* b;             // B at the tile's first column
+  std::int64_t ldb;
+  PSA_INLINE const S* a_base(std::int64_t) const { return nullptr; }
+  PSA_INLINE const S* a_value(const S*, std::int64_t p, int r) const { return a_row[r] + p; }
+  PSA_INLINE const S* b_row(std::int64_t p) const { return b + p * ldb; }
+};
+template <typename S>
+struct PairSteps {
+  const S* a;  // A at the tile's first k index
+  std::int64_t lda;
+  const std::int64_t* a_rows;  // null: pair i reads row i
+  const S* b;                  // B at the tile's first column
+  std::int64_t ldb;
+  const std::int64_t* b_rows;
+  PSA_INLINE const S* a_base(std::int64_t i) const { return a + (a_rows ? a_rows[i] : i) * lda; }
+  PSA_INLINE const S* a_value(const S* base, std::int64_t, int r) const { return base + r; }
+  PSA_INLINE const S* b_row(std::int64_t i) const { return b + (b_rows ? b_rows[i] : i) * ldb; }
+};
+
+// MR rows x NV vectors of C (c_row, the last vector `tail` lanes wide) from `steps` steps of `walk`.
+template <typename L, int MR, int NV, typename Walk>
+void tile(const Walk& walk, std::int64_t steps, typename L::Scalar* const* c_row, int tail, bool accumulate) {
   typename L::Reg acc[MR][NV];
   #pragma GCC unroll 8
   for (int r = 0; r < MR; ++r)
@@ -92,13 +117,15 @@ void tile_rows(const typename L::Scalar* const* a_row, std::int64_t k, const typ
   typename L::Mask masks[NV];
   #pragma GCC unroll 8
   for (int v = 0; v < NV; ++v) masks[v] = lane_mask<L>(v, NV, tail);
-  for (std::int64_t p = 0; p < k; ++p) {
+  for (std::int64_t s = 0; s < steps; ++s) {
+    const typename L::Scalar* base = walk.a_base(s);
+    const typename L::Scalar* b = walk.b_row(s);
     typename L::Reg bv[NV];
     #pragma GCC unroll 8
-    for (int v = 0; v < NV; ++v) bv[v] = load(L{}, masks[v], b + p * ldb + v * L::kWidth);
+    for (int v = 0; v < NV; ++v) bv[v] = load(L{}, masks[v], b + v * L::kWidth);
     #pragma GCC unroll 8
     for (int r = 0; r < MR; ++r) {
-      const typename L::Reg av = broadcast(L{}, a_row[r] + p);
+      const typename L::Reg av = broadcast(L{}, walk.a_value(base, s, r));
       #pragma GCC unroll 8
       for (int v = 0; v < NV; ++v) acc[r][v] = fma(av, bv[v], acc[r][v]);
     }
@@ -106,80 +133,26 @@ void tile_rows(const typename L::Scalar* const* a_row, std::int64_t k, const typ
   write_tile<L, MR, NV>(acc, c_row, tail, accumulate);
 }
 
-// MR rows (k indices c0..) x NV vectors of C += sum_i A[a_row(i), c0 + r] * B[b_row(i), col0 + ...].
-template <typename L, int MR, int NV>
-void tile_tn(std::int64_t m, const typename L::Scalar* a, std::int64_t lda, const std::int64_t* a_rows, const typename L::Scalar* b, std::int64_t ldb,
-             const std::int64_t* b_rows, typename L::Scalar* const* c_row, int tail) {
-  typename L::Reg acc[MR][NV];
-  #pragma GCC unroll 8
-  for (int r = 0; r < MR; ++r)
-    #pragma GCC unroll 8
-    for (int v = 0; v < NV; ++v) acc[r][v] = zero(L{});
-  typename L::Mask masks[NV];
-  #pragma GCC unroll 8
-  for (int v = 0; v < NV; ++v) masks[v] = lane_mask<L>(v, NV, tail);
-  for (std::int64_t i = 0; i < m; ++i) {
-    const typename L::Scalar* ai = a + (a_rows ? a_rows[i] : i) * lda;
-    const typename L::Scalar* bi = b + (b_rows ? b_rows[i] : i) * ldb;
-    typename L::Reg bv[NV];
-    #pragma GCC unroll 8
-    for (int v = 0; v < NV; ++v) bv[v] = load(L{}, masks[v], bi + v * L::kWidth);
-    #pragma GCC unroll 8
-    for (int r = 0; r < MR; ++r) {
-      const typename L::Reg av = broadcast(L{}, ai + r);
-      #pragma GCC unroll 8
-      for (int v = 0; v < NV; ++v) acc[r][v] = fma(av, bv[v], acc[r][v]);
-    }
-  }
-  write_tile<L, MR, NV>(acc, c_row, tail, true);
-}
-
 // Compile-time (rows, vectors) for a runtime tile shape.
-template <typename L, int MR>
-void rows_by_vectors(int vectors, const typename L::Scalar* const* a_row, std::int64_t k, const typename L::Scalar* b, std::int64_t ldb,
-                     typename L::Scalar* const* c_row, int tail, bool accumulate) {
+template <typename L, int MR, typename Walk>
+void tile_by_vectors(int vectors, const Walk& walk, std::int64_t steps, typename L::Scalar* const* c_row, int tail, bool accumulate) {
   switch (vectors) {
-    case 1: return tile_rows<L, MR, 1>(a_row, k, b, ldb, c_row, tail, accumulate);
-    case 2: return tile_rows<L, MR, 2>(a_row, k, b, ldb, c_row, tail, accumulate);
-    case 3: return tile_rows<L, MR, 3>(a_row, k, b, ldb, c_row, tail, accumulate);
-    default: return tile_rows<L, MR, 4>(a_row, k, b, ldb, c_row, tail, accumulate);
+    case 1: return tile<L, MR, 1>(walk, steps, c_row, tail, accumulate);
+    case 2: return tile<L, MR, 2>(walk, steps, c_row, tail, accumulate);
+    case 3: return tile<L, MR, 3>(walk, steps, c_row, tail, accumulate);
+    default: return tile<L, MR, 4>(walk, steps, c_row, tail, accumulate);
   }
 }
 
-template <typename L>
-void rows_tile(int rows, int vectors, const typename L::Scalar* const* a_row, std::int64_t k, const typename L::Scalar* b,
-               std::int64_t ldb, typename L::Scalar* const* c_row, int tail, bool accumulate) {
+template <typename L, typename Walk>
+void tile_of_shape(int rows, int vectors, const Walk& walk, std::int64_t steps, typename L::Scalar* const* c_row, int tail, bool accumulate) {
   switch (rows) {
-    case 1: return rows_by_vectors<L, 1>(vectors, a_row, k, b, ldb, c_row, tail, accumulate);
-    case 2: return rows_by_vectors<L, 2>(vectors, a_row, k, b, ldb, c_row, tail, accumulate);
-    case 3: return rows_by_vectors<L, 3>(vectors, a_row, k, b, ldb, c_row, tail, accumulate);
-    case 4: return rows_by_vectors<L, 4>(vectors, a_row, k, b, ldb, c_row, tail, accumulate);
-    case 5: return rows_by_vectors<L, 5>(vectors, a_row, k, b, ldb, c_row, tail, accumulate);
-    default: return rows_by_vectors<L, 6>(vectors, a_row, k, b, ldb, c_row, tail, accumulate);
-  }
-}
-
-template <typename L, int MR>
-void tn_by_vectors(int vectors, std::int64_t m, const typename L::Scalar* a, std::int64_t lda, const std::int64_t* a_rows,
-                   const typename L::Scalar* b, std::int64_t ldb, const std::int64_t* b_rows, typename L::Scalar* const* c_row, int tail) {
-  switch (vectors) {
-    case 1: return tile_tn<L, MR, 1>(m, a, lda, a_rows, b, ldb, b_rows, c_row, tail);
-    case 2: return tile_tn<L, MR, 2>(m, a, lda, a_rows, b, ldb, b_rows, c_row, tail);
-    case 3: return tile_tn<L, MR, 3>(m, a, lda, a_rows, b, ldb, b_rows, c_row, tail);
-    default: return tile_tn<L, MR, 4>(m, a, lda, a_rows, b, ldb, b_rows, c_row, tail);
-  }
-}
-
-template <typename L>
-void tn_tile(int rows, int vectors, std::int64_t m, const typename L::Scalar* a, std::int64_t lda, const std::int64_t* a_rows,
-             const typename L::Scalar* b, std::int64_t ldb, const std::int64_t* b_rows, typename L::Scalar* const* c_row, int tail) {
-  switch (rows) {
-    case 1: return tn_by_vectors<L, 1>(vectors, m, a, lda, a_rows, b, ldb, b_rows, c_row, tail);
-    case 2: return tn_by_vectors<L, 2>(vectors, m, a, lda, a_rows, b, ldb, b_rows, c_row, tail);
-    case 3: return tn_by_vectors<L, 3>(vectors, m, a, lda, a_rows, b, ldb, b_rows, c_row, tail);
-    case 4: return tn_by_vectors<L, 4>(vectors, m, a, lda, a_rows, b, ldb, b_rows, c_row, tail);
-    case 5: return tn_by_vectors<L, 5>(vectors, m, a, lda, a_rows, b, ldb, b_rows, c_row, tail);
-    default: return tn_by_vectors<L, 6>(vectors, m, a, lda, a_rows, b, ldb, b_rows, c_row, tail);
+    case 1: return tile_by_vectors<L, 1>(vectors, walk, steps, c_row, tail, accumulate);
+    case 2: return tile_by_vectors<L, 2>(vectors, walk, steps, c_row, tail, accumulate);
+    case 3: return tile_by_vectors<L, 3>(vectors, walk, steps, c_row, tail, accumulate);
+    case 4: return tile_by_vectors<L, 4>(vectors, walk, steps, c_row, tail, accumulate);
+    case 5: return tile_by_vectors<L, 5>(vectors, walk, steps, c_row, tail, accumulate);
+    default: return tile_by_vectors<L, 6>(vectors, walk, steps, c_row, tail, accumulate);
   }
 }
 
@@ -215,7 +188,7 @@ void gemm_rows_impl(std::int64_t m, std::int64_t n, std::int64_t k, const typena
       const ColumnBlock block = column_block<L>(col0, n);
       S* c_row[kMaxRows];
       for (int r = 0; r < kMaxRows; ++r) c_row[r] = c_base[r] + col0;
-      rows_tile<L>(rows, block.vectors, a_row, k, b + col0, ldb, c_row, block.tail, accumulate);
+      tile_of_shape<L>(rows, block.vectors, RowSteps<S>{a_row, b + col0, ldb}, k, c_row, block.tail, accumulate);
     }
   }
 }
@@ -230,7 +203,7 @@ void gemm_tn_impl(std::int64_t m, std::int64_t n, std::int64_t k, const typename
       const ColumnBlock block = column_block<L>(col0, n);
       S* c_row[kMaxRows];
       for (int r = 0; r < kMaxRows; ++r) c_row[r] = c + (p0 + (r < rows ? r : 0)) * ldc + col0;  // unused slots repeat row p0
-      tn_tile<L>(rows, block.vectors, m, a + p0, lda, a_rows, b + col0, ldb, b_rows, c_row, block.tail);
+      tile_of_shape<L>(rows, block.vectors, PairSteps<S>{a + p0, lda, a_rows, b + col0, ldb, b_rows}, m, c_row, block.tail, true);
     }
   }
 }
