@@ -37,6 +37,7 @@ TEST(ConfusionMatrix, HandComputedIoU) {
   EXPECT_NEAR(iou[2], 2.0 / 3, 1e-12);
   EXPECT_NEAR(iou[3], 0.0, 1e-12);
   EXPECT_NEAR(cm.mean_iou(), 1.0 / 3, 1e-12);
+  EXPECT_NEAR(cm.mean_iou_all_classes(), cm.mean_iou(), 1e-12);  // every class occurs
   EXPECT_NEAR(cm.accuracy(), 0.6, 1e-12);
 }
 
@@ -52,6 +53,12 @@ TEST(ConfusionMatrix, AbsentClasses) {
   EXPECT_TRUE(std::isnan(iou[3]));
   EXPECT_TRUE(std::isnan(iou[4]));
   EXPECT_NEAR(cm.mean_iou(), (0.75 + 0.0) / 2, 1e-12);
+  // SemanticKITTI's convention: all four classes but the ignore one, the absent ones as 0.
+  EXPECT_NEAR(cm.mean_iou_all_classes(), 0.75 / 4, 1e-12);
+  const nlohmann::json j = nlohmann::json::parse(cm.to_json(names(5)));
+  EXPECT_NEAR(j["miou_all_classes"].get<double>(), 0.75 / 4, 1e-12);
+  EXPECT_NE(cm.to_text(names(5)).find("mIoU over all 4 classes (SemanticKITTI convention, absent classes as 0) 18.75 %"), std::string::npos)
+      << cm.to_text(names(5));
 }
 
 // Predicting the ignore class on a labelled point is a miss for the true class and no false positive anywhere.
@@ -73,6 +80,8 @@ TEST(ConfusionMatrix, EmptyHasNoMetrics) {
   EXPECT_TRUE(std::isnan(cm.accuracy()));
   const nlohmann::json j = nlohmann::json::parse(cm.to_json(names(3)));
   EXPECT_TRUE(j["miou"].is_null());
+  EXPECT_TRUE(j["miou_all_classes"].is_null());
+  EXPECT_TRUE(std::isnan(cm.mean_iou_all_classes()));
 }
 
 TEST(ConfusionMatrix, NoIgnoreClassCountsEverything) {

@@ -97,6 +97,20 @@ double ConfusionMatrix::mean_iou() const {
   return n > 0 ? sum / n : kNaN;
 }
 
+double ConfusionMatrix::mean_iou_all_classes() const {
+  if (total() == 0) return kNaN;
+  double sum = 0;
+  int n = 0;
+  const std::vector<double> ious = iou();
+  for (int c = 0; c < num_classes_; ++c) {
+    if (c == ignore_class_) continue;
+    const double v = ious[static_cast<std::size_t>(c)];
+    sum += std::isnan(v) ? 0.0 : v;
+    ++n;
+  }
+  return n > 0 ? sum / n : kNaN;
+}
+
 double ConfusionMatrix::accuracy() const {
   const std::uint64_t all = total();
   if (all == 0) return kNaN;
@@ -127,6 +141,9 @@ std::string ConfusionMatrix::to_text(const std::vector<std::string>& class_names
   std::snprintf(line, sizeof line, "mIoU %.2f %%  accuracy %.2f %%  points %llu\n", 100.0 * mean_iou(), 100.0 * accuracy(),
                 static_cast<unsigned long long>(total()));
   out += line;
+  std::snprintf(line, sizeof line, "mIoU over all %d classes (SemanticKITTI convention, absent classes as 0) %.2f %%\n",
+                num_classes_ - (ignore_class_ >= 0 && ignore_class_ < num_classes_ ? 1 : 0), 100.0 * mean_iou_all_classes());
+  out += line;
   out += "confusion matrix (rows ground truth, columns prediction):\n";
   for (int g = 0; g < num_classes_; ++g) {
     std::snprintf(line, sizeof line, "%3d:", g);
@@ -148,6 +165,7 @@ std::string ConfusionMatrix::to_json(const std::vector<std::string>& class_names
   j["ignore_class"] = ignore_class_;
   j["points"] = total();
   j["miou"] = number_or_null(mean_iou());
+  j["miou_all_classes"] = number_or_null(mean_iou_all_classes());
   j["accuracy"] = number_or_null(accuracy());
   nlohmann::json ious = nlohmann::json::array();
   for (double v : iou()) ious.push_back(number_or_null(v));

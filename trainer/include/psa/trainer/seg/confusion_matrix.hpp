@@ -37,12 +37,16 @@ class ConfusionMatrix {
   std::vector<double> iou() const;
   // Mean of the IoUs that are not NaN; NaN when there is none (nothing counted).
   double mean_iou() const;
+  // The official SemanticKITTI convention (semantic-kitti-api): the mean over every class but the ignore class,
+  // a class without ground truth or predictions counting as 0; NaN when nothing was counted. Equals mean_iou()
+  // when every class occurs; lower otherwise.
+  double mean_iou_all_classes() const;
   // Share of counted points predicted correctly; NaN when nothing was counted.
   double accuracy() const;
 
   // Fixed-width text: per-class IoU table, mIoU, then the matrix. `class_names` must have num_classes entries.
   std::string to_text(const std::vector<std::string>& class_names) const;
-  // {"classes": [...], "ignore_class": i, "points": n, "miou": m, "accuracy": a, "iou": [.. null ..],
+  // {"classes": [...], "ignore_class": i, "points": n, "miou": m, "miou_all_classes": o, "accuracy": a, "iou": [.. null ..],
   //  "matrix": [[row of ground-truth class 0], ...]} (NaN written as null).
   std::string to_json(const std::vector<std::string>& class_names) const;
 
