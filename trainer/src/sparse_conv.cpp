@@ -27,7 +27,6 @@
 #include <torch/csrc/autograd/custom_function.h>
 
 #include <algorithm>
-#include <atomic>
 #include <cstdlib>
 #include <cstring>
 #include <string>
@@ -106,7 +105,6 @@ Walk walk_writing(const KernelMap& map, bool write_outputs) {
 
 using cpu_tasks::row_task_count;
 using cpu_tasks::run_tasks;
-using cpu_tasks::worker_slots;
 
 struct PairRange {
   std::int64_t first = 0, last = 0;  // pair indices [first, last) of one offset
