@@ -76,16 +76,6 @@ struct FinetuneConfig {
   }
 };
 
-std::string learning_map_for(const std::string& configured, const std::vector<psa::data::FrameRef>& frames) {
-  if (configured != "auto") return configured;
-  if (frames.empty()) return "semantickitti";
-  switch (psa::data::resolve_frame_format(frames.front())) {
-    case psa::data::FrameFormat::nuscenes: return "nuscenes";
-    case psa::data::FrameFormat::waymo: return "waymo";
-    default: return "semantickitti";
-  }
-}
-
 c10::Device parse_device(const std::string& name) {
   if (name == "cpu") return c10::Device(c10::kCPU);
   if (name == "cuda") return c10::Device(c10::kCUDA);
@@ -135,7 +125,7 @@ int main(int argc, char** argv) {
                             " frames found); set data.train_sequences=[] to use all");
     seg::LabelSplitParams split_params;
     split_params.percent = labels_percent;
-    split_params.dataset = learning_map_for(cfg.learning_map, train_frames);
+    split_params.dataset = seg::resolve_learning_map(cfg.learning_map, train_frames);
     split_params.interval = cfg.split_interval;
     const seg::LabelSplit split = seg::select_label_split(train_frames, split_params);
     const psa::data::LearningMap& map = psa::data::learning_map(split_params.dataset);

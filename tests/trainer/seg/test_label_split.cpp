@@ -101,3 +101,13 @@ TEST(LabelSplit, TextRoundTrip) {
   EXPECT_EQ(seg::read_label_split_ids(dir / "split.txt"), (std::vector<std::string>{"00/000000", "00/000020", "00/000040"}));
   EXPECT_THROW(seg::read_label_split_ids(dir / "missing.txt"), psa::Error);
 }
+
+TEST(LabelSplit, LearningMapFollowsTheConfigurationOrTheFrameFormat) {
+  EXPECT_EQ(seg::resolve_learning_map("waymo", {}), "waymo");
+  EXPECT_EQ(seg::resolve_learning_map("auto", {}), "semantickitti");
+  psa::data::FrameRef kitti_ref;
+  kitti_ref.id = "00/000000";
+  kitti_ref.points = "sequences/00/velodyne/000000.bin";
+  EXPECT_EQ(seg::resolve_learning_map("auto", {kitti_ref}), "semantickitti");
+  EXPECT_EQ(seg::resolve_learning_map("nuscenes", {kitti_ref}), "nuscenes");
+}

@@ -19,6 +19,7 @@
 #include "psa/trainer/checkpoint.hpp"
 #include "psa/trainer/seg/confusion_matrix.hpp"
 #include "psa/trainer/seg/label_split.hpp"
+#include "psa/trainer/seg/seg_data.hpp"
 #include "psa/trainer/seg/seg_model.hpp"
 #include "test_support.hpp"
 
@@ -186,4 +187,65 @@ TEST_F(SegCli, UsageErrors) {
                         " --split all --out " + tmp("e1").string())
                 .exit_code,
             1);
+}
+
+// psa-probe: a random-init and a checkpointed backbone, determinism, and the errors.
+TEST_F(SegCli, LinearProbeEndToEnd) {
+  const std::string common_args = " -q --threads 1 --train " + data().string() + " --test " + data().string() +
+                                  " --epochs 4 --max-train-voxels 2000 --batch 512";
+  const fs::path a = tmp("probe_a"), b = tmp("probe_b");
+  auto r = run_command(tool("psa-probe") + " --backbone none --variant tiny --init-seed 3 --out " + a.string() + common_args);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const nlohmann::json m = nlohmann::json::parse(psa::read_file(a / "metrics.json"));
+  EXPECT_EQ(m["train_frames"], 4);
+  EXPECT_EQ(m["test_frames"], 4);
+  EXPECT_EQ(m["train_voxels"].get<std::int64_t>() <= 4 * 2000, true);
+  EXPECT_GT(m["train_voxels"].get<std::int64_t>(), 1000);
+  EXPECT_EQ(m["epoch_loss"].size(), 4u);
+  EXPECT_EQ(m["norm"], "frame");
+  EXPECT_NE(m["backbone"].get<std::string>().find("random init (tiny, seed 3)"), std::string::npos);
+  std::uint64_t points = 0, labelled = 0;
+  for (const psa::data::FrameRef& ref : psa::data::discover_frames(data())) {
+    const psa::data::Frame frame = psa::data::read_frame(ref);
+    points += frame.cloud.size();
+    for (std::uint16_t id : seg::training_labels(frame, psa::data::learning_map("semantickitti"))) labelled += id != 0;
+  }
+  EXPECT_EQ(m["test_points"].get<std::uint64_t>(), points);
+  EXPECT_EQ(m["points"].get<std::uint64_t>(), labelled) << "the confusion matrix counts every labelled test point";
+  const double miou = m["miou"].get<double>();
+  EXPECT_TRUE(miou >= 0 && miou <= 1) << miou;
+  EXPECT_NE(psa::read_file(a / "confusion.txt").find("mIoU"), std::string::npos);
+
+  // Same arguments, same numbers (the seconds aside).
+  r = run_command(tool("psa-probe") + " --backbone none --variant tiny --init-seed 3 --out " + b.string() + common_args);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const nlohmann::json m2 = nlohmann::json::parse(psa::read_file(b / "metrics.json"));
+  EXPECT_EQ(m2["matrix"], m["matrix"]);
+  EXPECT_EQ(m2["epoch_loss"], m["epoch_loss"]);
+
+  // A checkpoint; its stored (eval) statistics on request.
+  at::manual_seed(4);
+  psa::trainer::MinkUNet backbone(psa::trainer::MinkUNetConfig::tiny());
+  psa::trainer::save_checkpoint(*backbone, tmp("probe_backbone.pt"));
+  r = run_command(tool("psa-probe") + " --backbone " + tmp("probe_backbone.pt").string() + " --norm stored --out " +
+                  tmp("probe_c").string() + common_args);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const nlohmann::json m3 = nlohmann::json::parse(psa::read_file(tmp("probe_c") / "metrics.json"));
+  EXPECT_NE(m3["backbone"].get<std::string>().find("probe_backbone.pt"), std::string::npos);
+  EXPECT_EQ(m3["norm"], "stored");
+
+  psa::write_file_atomic(tmp("probe_garbage.pt"), std::string("not a checkpoint"));
+  r = run_command(tool("psa-probe") + " --backbone " + tmp("probe_garbage.pt").string() + " --out " + tmp("probe_d").string() + common_args);
+  EXPECT_EQ(r.exit_code, 1) << r.err;
+  EXPECT_NE(r.err.find("probe_garbage.pt"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(tmp("probe_d") / "metrics.json"));
+  r = run_command(tool("psa-probe") + " --backbone none --out " + tmp("probe_e").string() + common_args + " --epochs 0");
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  r = run_command(tool("psa-probe") + " -q --backbone none --train " + tmp("no_such_dataset").string() + " --test " + data().string() +
+                  " --out " + tmp("probe_f").string());
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.err.find("no_such_dataset"), std::string::npos) << r.err;
+  r = run_command(tool("psa-probe") + " --backbone none --variant huge --out " + tmp("probe_g").string() + common_args);
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_NE(r.err.find("huge"), std::string::npos) << r.err;
 }

@@ -7,8 +7,19 @@
 
 #include "psa/common/atomic_file.hpp"
 #include "psa/common/error.hpp"
+#include "psa/data/dataset.hpp"
 
 namespace psa::trainer::seg {
+
+std::string resolve_learning_map(const std::string& configured, const std::vector<data::FrameRef>& frames) {
+  if (configured != "auto") return configured;
+  if (frames.empty()) return "semantickitti";
+  switch (data::resolve_frame_format(frames.front())) {
+    case data::FrameFormat::nuscenes: return "nuscenes";
+    case data::FrameFormat::waymo: return "waymo";
+    default: return "semantickitti";
+  }
+}
 
 int label_interval(const std::string& dataset, double percent) {
   if (!(percent > 0 && percent <= 100))

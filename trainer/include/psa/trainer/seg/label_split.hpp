@@ -34,6 +34,10 @@ struct LabelSplit {
 // Throws psa::UsageError for bad params; an empty list gives an empty split.
 LabelSplit select_label_split(const std::vector<data::FrameRef>& frames, const LabelSplitParams& params);
 
+// The learning-map name for a frame list: `configured` itself unless it is "auto", else from the first frame's
+// format (nuScenes -> nuscenes, Waymo -> waymo, anything else and an empty list -> semantickitti).
+std::string resolve_learning_map(const std::string& configured, const std::vector<data::FrameRef>& frames);
+
 // The sequence of a frame id: the part before the first '/', or "" when there is none.
 std::string sequence_of(const std::string& frame_id);
 
