@@ -60,7 +60,7 @@ int main(int argc, char** argv) {
   std::string dataset, clusters_dir, out_dir, format_name = "auto", shard_text, summary_path;
   std::optional<std::string> method, z_range;
   std::string filters = "modest";
-  bool force = false, eval = false;
+  bool force = false, eval = false, oracle = false;
   app.add_option("dataset", dataset, "Dataset folder, point file, or frame-list file ('-' = list on stdin)")->required();
   app.add_option("--clusters", clusters_dir, "Cluster cache folder written by psa-cluster (CACHE_DIR/<frame id>.clu)")
       ->required();
@@ -76,6 +76,9 @@ int main(int argc, char** argv) {
   app.add_flag("--force", force, "Recompute frames whose box cache is up to date");
   app.add_flag("--eval", eval,
                "Score boxes against GT boxes where a frame has them (sequences/XX/boxes/*.json, <name>.boxes.json)");
+  app.add_flag("--oracle-gt", oracle,
+               "Write the GT boxes instead of the fitted ones (each to the cluster holding its points; the rest rejected): "
+               "the oracle targets of docs/experiments.md; every frame needs a GT boxes file");
   app.add_option("--summary", summary_path, "Write the run summary as JSON to this file");
 
   return cli::run(app, argc, argv, common, [&]() -> int {
@@ -92,7 +95,7 @@ int main(int argc, char** argv) {
     if (method) params.fit.method = *method;
     if (z_range) params.fit.z_range = *z_range;
     params.validate();
-    const std::string canonical = params.canonical_text();
+    const std::string canonical = params.canonical_text() + (oracle ? "oracle: gt\n" : "");
     const std::uint64_t params_hash = cache::hash_params(canonical);
     log::debug("parameters:\n" + canonical);
 
@@ -118,9 +121,12 @@ int main(int argc, char** argv) {
       const FileIdentity source = file_identity(ref.points);
       // Boxes fitted to clusters of another version of the frame would be wrong: refuse, do not refit.
       cache::verify_source(cluster_header, source, ref.points, cluster_file);
-      const auto gt_path = eval ? preprocess::gt_boxes_path(ref) : std::nullopt;
+      const auto gt_path = eval || oracle ? preprocess::gt_boxes_path(ref) : std::nullopt;
+      if (oracle && !gt_path)
+        throw Error("--oracle-gt: the frame has no GT boxes file (sequences/XX/boxes/NNNNNN.json or <name>.boxes.json)",
+                    {ref.points.string(), ref.id});
       const bool fresh = !force && cache::is_up_to_date(box_file, source, params_hash, dependency);
-      if (fresh && !gt_path) {
+      if (fresh && !(eval && gt_path)) {
         o.status = preprocess::FrameStatus::skipped;
         return o;
       }
@@ -139,6 +145,17 @@ int main(int argc, char** argv) {
       o.ms["ground_index"] = result.ms_ground;
       o.ms["fit"] = result.ms_fit;
       o.ms["filter"] = result.ms_filter;
+      std::optional<std::vector<data::GtBox>> gt;
+      if (gt_path) gt = data::read_boxes_json(*gt_path);
+      if (oracle) {
+        result.records = preprocess::oracle_gt_records(frame.cloud, clusters.labels, result.records, *gt);
+        result.accepted = 0;
+        result.tag_counts.clear();
+        for (const auto& r : result.records) {
+          result.accepted += r.accepted() ? 1 : 0;
+          ++result.tag_counts[r.tag];
+        }
+      }
       if (!fresh) {
         t0 = std::chrono::steady_clock::now();
         cache::Provenance prov;
@@ -155,9 +172,8 @@ int main(int argc, char** argv) {
       o.stats["accepted"] = result.accepted;
       for (const auto& [tag, count] : result.tag_counts)
         if (tag != cache::kAcceptedTag) o.stats["tag_" + tag] = count;
-      if (gt_path) {
-        const auto gt = data::read_boxes_json(*gt_path);
-        auto matches = preprocess::match_gt_boxes(frame.cloud, clusters.labels, result.records, gt);
+      if (eval) {
+        auto matches = preprocess::match_gt_boxes(frame.cloud, clusters.labels, result.records, *gt);
         std::size_t counted = 0;
         for (const auto& m : matches) counted += m.counted ? 1 : 0;
         o.stats["gt_objects_counted"] = counted;

@@ -99,3 +99,45 @@ TEST(BoxEval, FindsGtBoxFiles) {
   ref.points = d / "other.bin";
   EXPECT_FALSE(gt_boxes_path(ref).has_value());
 }
+
+TEST(BoxEval, OracleGivesEachMatchedClusterItsGtBoxAndRejectsTheRest) {
+  psa::PointCloud cloud;
+  std::vector<std::int32_t> labels;
+  // Cluster 4: 80 points in the car box (and 5 of cluster 7 there too, outvoted). Cluster 7: 10 points in the person
+  // box and 40 outside it (a wall the person stands by), so that box holds only 20 % of it. Cluster 2: a bush far
+  // from every GT box. Ground points (-2) are never a cluster.
+  for (int i = 0; i < 80; ++i) cloud.push_back(8.5f + 0.035f * i, -0.5f, -1.f, 0), labels.push_back(4);
+  for (int i = 0; i < 10; ++i) cloud.push_back(-5.f, 2.9f + 0.02f * i, -1.f, 0), labels.push_back(7);
+  for (int i = 0; i < 40; ++i) cloud.push_back(-4.f + 0.1f * i, 5.f, -0.5f, 0), labels.push_back(7);
+  for (int i = 0; i < 30; ++i) cloud.push_back(-20.f, 10.f + 0.05f * i, -1.f, 0), labels.push_back(2);
+  for (int i = 0; i < 30; ++i) cloud.push_back(9.f + 0.05f * i, 0.5f, -1.75f, 0), labels.push_back(-2);
+  std::vector<psa::cache::BoxRecord> boxes(3);
+  boxes[0].cluster = 4, boxes[0].points = 80, boxes[0].box = gt_box(10.3, 0.2, 3, 2.5, 0.4, "").box, boxes[0].tag = "floating";
+  boxes[1].cluster = 7, boxes[1].points = 50, boxes[1].box = gt_box(-4, 4, 5, 3, 0, "").box;
+  boxes[2].cluster = 2, boxes[2].points = 30;
+  const std::vector<psa::data::GtBox> gt{gt_box(10, 0, 4, 2, 0.1, "car"), gt_box(-5, 3, 0.6, 0.5, 0, "person")};
+  const auto out = oracle_gt_records(cloud, labels, boxes, gt);
+  ASSERT_EQ(out.size(), 3u);
+  EXPECT_EQ(out[0].cluster, 4);
+  EXPECT_TRUE(out[0].accepted()) << "a rejected fit still gets the GT box";
+  EXPECT_EQ(out[0].method, "gt-oracle");
+  EXPECT_DOUBLE_EQ(out[0].box.cx, 10);
+  EXPECT_DOUBLE_EQ(out[0].box.yaw, 0.1);
+  EXPECT_DOUBLE_EQ(out[0].box.l, 4);
+  EXPECT_TRUE(out[0].reason.empty());
+  EXPECT_EQ(out[1].tag, "no_gt");
+  EXPECT_NE(out[1].reason.find("10 of the cluster's 50"), std::string::npos) << out[1].reason;
+  EXPECT_EQ(out[2].tag, "no_gt");
+  EXPECT_DOUBLE_EQ(out[1].box.cx, -4) << "a rejected record keeps its fitted box";
+  // A lower share gives cluster 7 the person box.
+  OracleParams loose;
+  loose.min_cluster_share = 0.1;
+  const auto loose_out = oracle_gt_records(cloud, labels, boxes, gt, loose);
+  EXPECT_TRUE(loose_out[1].accepted());
+  EXPECT_DOUBLE_EQ(loose_out[1].box.l, 0.6);
+  // No GT box: everything rejected; no record: nothing out.
+  for (const auto& r : oracle_gt_records(cloud, labels, boxes, {})) EXPECT_EQ(r.tag, "no_gt");
+  EXPECT_TRUE(oracle_gt_records(cloud, labels, {}, gt).empty());
+  labels.pop_back();
+  EXPECT_THROW(oracle_gt_records(cloud, labels, boxes, gt), psa::Error);
+}

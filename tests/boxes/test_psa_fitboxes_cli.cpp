@@ -9,6 +9,7 @@
 #include "psa/common/cache/box_cache.hpp"
 #include "psa/common/cache/cluster_cache.hpp"
 #include "psa/common/hash.hpp"
+#include "psa/data/boxes_json.hpp"
 #include "psa/data/kitti.hpp"
 #include "test_support.hpp"
 
@@ -198,4 +199,47 @@ TEST(PsaFitboxes, UsageErrors) {
   r = run_command(tool("psa-fitboxes") + " " + (d.dir / "missing").string() + " --clusters x --out y");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_FALSE(fs::exists(d.boxes));
+}
+
+TEST(PsaFitboxes, OracleWritesTheGtBoxes) {
+  Dataset d(3);
+  auto r = d.fit("", d.boxes);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const fs::path oracle = d.dir / "oracle";
+  r = d.fit("--oracle-gt --eval", oracle, "o.json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  // Every accepted record is one of the frame's GT boxes, exactly; the rest are rejected as no_gt. (The test
+  // scene's car sides lie on the GT box faces, so only some clusters have half their points inside.)
+  std::size_t accepted = 0;
+  for (const auto& entry : fs::recursive_directory_iterator(oracle)) {
+    if (entry.path().extension() != ".box") continue;
+    const auto gt = psa::data::read_boxes_json(d.root / "sequences/00/boxes" / entry.path().filename().replace_extension(".json"));
+    for (const auto& rec : psa::cache::read_box_cache(entry.path()).boxes) {
+      if (!rec.accepted()) {
+        EXPECT_EQ(rec.tag, "no_gt");
+        continue;
+      }
+      ++accepted;
+      EXPECT_EQ(rec.method, "gt-oracle");
+      bool found = false;
+      for (const auto& g : gt) found = found || (g.box.cx == rec.box.cx && g.box.cy == rec.box.cy && g.box.yaw == rec.box.yaw && g.box.l == rec.box.l);
+      EXPECT_TRUE(found) << "accepted oracle box is not a GT box of " << entry.path();
+    }
+  }
+  EXPECT_GE(accepted, 3u);
+  const auto e = d.summary("o.json")["eval"];
+  EXPECT_EQ(e["car"]["objects"], 9);
+  EXPECT_EQ(e["car"]["accepted"].get<std::size_t>(), accepted);
+  // The oracle cache is not the fitted cache: the parameters differ, so a fitted run over it recomputes.
+  r = d.fit("", oracle, "refit.json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(d.summary("refit.json")["done"], 3) << d.summary("refit.json").dump();
+  EXPECT_EQ(d.summary("refit.json")["skipped"], 0);
+
+  // Frames without GT boxes cannot have oracle targets.
+  for (const auto& entry : fs::recursive_directory_iterator(d.root))
+    if (entry.path().extension() == ".json" && entry.path().parent_path().filename() == "boxes") fs::remove(entry.path());
+  r = d.fit("--oracle-gt", d.dir / "oracle2");
+  EXPECT_EQ(r.exit_code, 1) << r.err;
+  EXPECT_NE(r.err.find("no GT boxes file"), std::string::npos) << r.err;
 }

@@ -98,6 +98,38 @@ std::map<std::string, ClassSummary> summarize_matches(std::span<const GtMatch> m
   return out;
 }
 
+std::vector<cache::BoxRecord> oracle_gt_records(const PointCloud& cloud, std::span<const std::int32_t> labels,
+                                                std::span<const cache::BoxRecord> boxes, std::span<const data::GtBox> gt,
+                                                const OracleParams& params) {
+  BoxEvalParams match_params;
+  match_params.min_matched_points = 1;
+  const std::vector<GtMatch> matches = match_gt_boxes(cloud, labels, boxes, gt, match_params);
+  std::unordered_map<std::int32_t, const GtMatch*> best;  // cluster -> GT match holding most of its points
+  for (const GtMatch& m : matches) {
+    if (m.cluster < 0 || m.matched_points == 0) continue;
+    const GtMatch*& b = best[m.cluster];
+    if (!b || m.matched_points > b->matched_points) b = &m;
+  }
+  std::vector<cache::BoxRecord> out(boxes.begin(), boxes.end());
+  for (cache::BoxRecord& r : out) {
+    const auto it = best.find(r.cluster);
+    const bool enough = it != best.end() &&
+                        static_cast<double>(it->second->matched_points) >= params.min_cluster_share * static_cast<double>(r.points);
+    if (enough) {
+      r.box = gt[it->second->gt_index].box;
+      r.tag = cache::kAcceptedTag;
+      r.reason.clear();
+      r.method = "gt-oracle";
+    } else {
+      r.tag = "no_gt";
+      r.reason = it == best.end() ? "oracle: no GT box holds a point of this cluster"
+                                  : "oracle: the best GT box holds " + std::to_string(it->second->matched_points) + " of the cluster's " +
+                                        std::to_string(r.points) + " points";
+    }
+  }
+  return out;
+}
+
 std::optional<fs::path> gt_boxes_path(const data::FrameRef& frame) {
   const fs::path& p = frame.points;
   if (p.parent_path().filename() == "velodyne") {

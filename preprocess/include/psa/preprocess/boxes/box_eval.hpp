@@ -57,6 +57,19 @@ struct ClassSummary {
 // Per class over the counted matches, plus the key "all".
 std::map<std::string, ClassSummary> summarize_matches(std::span<const GtMatch> matches);
 
+struct OracleParams {
+  double min_cluster_share = 0.5;  // a GT box is given to a cluster only if its points are >= this share of the cluster's
+};
+
+// The oracle box targets, for separating "the box pretext does not help" from "our fitted boxes are bad": every
+// record of `boxes` keeps its cluster, and the cluster that a GT box is matched to (match_gt_boxes, any number of
+// points) takes that GT box, accepted, method "gt-oracle", when the GT box holds at least min_cluster_share of
+// the cluster's points (of several GT boxes, the one holding most). Every other record is rejected with tag
+// "no_gt". Throws psa::Error when labels and cloud differ in size.
+std::vector<cache::BoxRecord> oracle_gt_records(const PointCloud& cloud, std::span<const std::int32_t> labels,
+                                                std::span<const cache::BoxRecord> boxes, std::span<const data::GtBox> gt,
+                                                const OracleParams& params = {});
+
 // The GT boxes file of a frame, if there is one: <root>/sequences/XX/boxes/NNNNNN.json beside velodyne/
 // (psa-synth) or <name>.boxes.json beside the point file (../shared/data/real).
 std::optional<std::filesystem::path> gt_boxes_path(const data::FrameRef& frame);
