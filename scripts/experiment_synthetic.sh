@@ -1,150 +1,235 @@
 #!/usr/bin/env bash
-# The few-label segmentation experiment on synthetic data (docs/experiments.md), in the form of the paper's
-# Table 1: pretrain on one set of psa-synth sequences, fine-tune on a low-label split of another, evaluate on
-# held-out sequences with other seeds; scratch vs SC vs PSA-SC (and DC vs PSA-DC), several fine-tuning seeds,
-# mean ± std mIoU; plus a cross-sensor row (pretrain on v64-like scans, fine-tune and test on v32-like ones).
+# The few-label segmentation experiment on synthetic data (docs/experiments.md): does self-supervised pretraining
+# (SC, PSA-SC, DC, PSA-DC and the PSA-SC ablations) give a better backbone than random initialisation, measured by a
+# linear probe and by low-label fine-tuning on held-out psa-synth scenes, same-sensor and cross-sensor?
 #
-# Usage: scripts/experiment_synthetic.sh [--quick] [--out DIR] [--bin DIR]
-#   --quick     minutes: tiny sets, 2 fine-tuning seeds, a few steps (a smoke check, not a result)
+# Usage: scripts/experiment_synthetic.sh [--quick] [--out DIR] [--bin DIR] [STAGE ...]
+#   STAGE       any of: data labels ladder pretrain probe finetune table (default: all, in that order)
+#   --quick     minutes: tiny sets and few steps (a smoke check of the script, not a result)
 #   --out DIR   work folder (default: datasets/experiment-synthetic[-quick] under the project root, git-ignored)
 #   --bin DIR   folder of the built tools (default: build/bin)
-# Environment:
-#   METHODS="sc psa-sc dc psa-dc"   pretraining methods = trainer/configs/<method>.yaml
-#   PRETRAIN_SET="k=v ..."           extra --set for psa-train (e.g. the epoch count and the backbone variant)
-#   FINETUNE_SET="k=v ..."           extra --set for psa-finetune
-#   SEEDS="0 1 2"                    fine-tuning seeds
-#   THREADS=2                        compute threads per process
-# Full mode is sized for <= 2 hours on the 2-core development VM with the tiny backbone (docs/experiments.md has
-# the measured times); pretraining dominates and is skipped, with the rows marked, while psa-train is absent.
+# Environment (defaults in brackets; docs/experiments.md has the sizes and the measured wall times):
+#   METHODS       pretraining rows [sc psa-sc dc psa-dc psa-sc-nolpa psa-sc-nobox psa-sc-oracle]
+#   PT_SEEDS      pretraining seeds of sc psa-sc dc psa-dc [0 1]; ABL_PT_SEEDS for the ablation rows [0]
+#   PT_STEPS      pretraining steps per run [300]
+#   RAND_SEEDS    initialisation seeds of the random-init probe rows [0 1 2]
+#   PROBE_SENSORS target sensors of the probe [v64 v32 nusc32]
+#   FT_METHODS    fine-tuning rows besides scratch [sc psa-sc dc psa-dc]
+#   FT_SENSORS    fine-tuning target sensors [v64]
+#   FT_SEEDS      fine-tuning seeds [0 1 2]; seed k fine-tunes the backbone of PT_SEEDS[k mod n]
+#   FT_STEPS      fine-tuning steps [200]; LADDER_STEPS for the all-labels scratch rung [1500]
+#   THREADS       compute threads per process [1]; PARALLEL processes at once [2]
+# Every stage skips work whose output exists and resumes interrupted runs (--resume), so rerun after a kill.
+# Logs: each run's stdout/stderr in RUN/run.log; wall time per run in OUT/times.tsv.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 quick=0
 out=""
 bin="$root/build/bin"
+stages=()
 while [ $# -gt 0 ]; do
   case "$1" in
     --quick) quick=1 ;;
     --out) out="$2"; shift ;;
     --bin) bin="$2"; shift ;;
-    -h|--help) sed -n '2,21p' "$0"; exit 0 ;;
-    *) echo "experiment_synthetic.sh: unknown argument '$1'" >&2; exit 2 ;;
+    -h|--help) sed -n '2,24p' "$0"; exit 0 ;;
+    data|labels|ladder|pretrain|probe|finetune|table) stages+=("$1") ;;
+    *) echo "experiment_synthetic.sh: unknown argument '$1' (stages: data labels ladder pretrain probe finetune table)" >&2; exit 2 ;;
   esac
   shift
 done
-if [ -z "$out" ]; then out="$root/datasets/experiment-synthetic$([ $quick = 1 ] && echo -quick)"; fi
+[ ${#stages[@]} -gt 0 ] || stages=(data labels ladder pretrain probe finetune table)
+if [ -z "$out" ]; then out="$root/datasets/experiment-synthetic$([ $quick = 1 ] && echo -quick || true)"; fi
 mkdir -p "$out"
-threads="${THREADS:-2}"
-methods="${METHODS:-sc psa-sc dc psa-dc}"
-for tool in psa-synth psa-finetune psa-eval; do
+out="$(cd "$out" && pwd)"
+cfg="$root/trainer/configs"
+for tool in psa-synth psa-cluster psa-fitboxes psa-train psa-finetune psa-eval psa-probe psa-plot-log; do
   [ -x "$bin/$tool" ] || { echo "experiment_synthetic.sh: $bin/$tool is not built (scripts/build.sh)" >&2; exit 1; }
 done
-have_pretrain=1
-for tool in psa-train psa-cluster psa-fitboxes; do
-  [ -x "$bin/$tool" ] || { echo "note: $bin/$tool is not built; the pretrained rows are skipped" >&2; have_pretrain=0; }
-done
+export OMP_WAIT_POLICY=passive  # libgomp's spinning costs several-fold when processes share the cores
 
-# Sizes. Sequences differ by seed; the test sets are never seen in pretraining or fine-tuning.
+threads="${THREADS:-1}"
+parallel="${PARALLEL:-2}"
+methods="${METHODS:-sc psa-sc dc psa-dc psa-sc-nolpa psa-sc-nobox psa-sc-oracle}"
+pt_seeds="${PT_SEEDS:-0 1}"
+abl_pt_seeds="${ABL_PT_SEEDS:-0}"
+rand_seeds="${RAND_SEEDS:-0 1 2}"
+probe_sensors="${PROBE_SENSORS:-v64 v32 nusc32}"
+ft_methods="${FT_METHODS:-sc psa-sc dc psa-dc}"
+ft_sensors="${FT_SENSORS:-v64}"
+ft_seeds="${FT_SEEDS:-0 1 2}"
 if [ $quick = 1 ]; then
-  seeds="${SEEDS:-0 1}"
-  pre_seqs=1; pre_frames=4; ft_seqs=1; ft_frames=4; test_frames=2
-  percent=50                         # 2 of 4 frames
-  ft_sets="--set train.max_steps=4 --set data.max_points=6000 --set train.batch_size=2"
-  pre_sets="${PRETRAIN_SET:-backbone=tiny optim.max_steps=4 optim.batch_size=2 model.queue_size=256 data.max_voxels=6000 run.workers=1 run.checkpoint_every=0}"
+  pre=(2 3); ft=(2 2); test_size=(1 2)                  # sequences, frames
+  pt_steps="${PT_STEPS:-3}"; ft_steps="${FT_STEPS:-2}"; ladder_steps="${LADDER_STEPS:-2}"
+  variant=tiny
+  pt_common="backbone=tiny optim.batch_size=2 model.queue_size=256 data.max_voxels=4000 model.moco_momentum=0.99"
+  ft_common="--set model.variant=tiny --set data.max_points=4000"
+  low_label_sequences="[0]"
+  probe_epochs=2
 else
-  seeds="${SEEDS:-0 1 2}"
-  pre_seqs=4; pre_frames=40; ft_seqs=4; ft_frames=40; test_frames=10
-  percent=5                          # every 20th frame: 2 per sequence, 8 labelled frames
-  ft_sets="--set train.epochs=25"
-  pre_sets="${PRETRAIN_SET:-backbone=tiny optim.epochs=3 optim.batch_size=4 model.queue_size=4096 data.max_voxels=20000 run.workers=1}"
+  pre=(16 10); ft=(40 4); test_size=(8 4)
+  pt_steps="${PT_STEPS:-300}"; ft_steps="${FT_STEPS:-200}"; ladder_steps="${LADDER_STEPS:-1500}"
+  variant=cpu
+  pt_common="backbone=cpu optim.batch_size=4 model.queue_size=4096 data.max_voxels=20000 model.moco_momentum=0.99"
+  ft_common="--set model.variant=cpu --set data.max_points=0"
+  low_label_sequences="[0,1,2,3,4,5,6,7,8,9]"           # 10 scenes; with --labels-percent 25, frame 0 of each
+  probe_epochs=40
 fi
-ft_sets="$ft_sets ${FINETUNE_SET:-}"
-synth() {  # synth NAME SENSOR SEQUENCES FRAMES SEED [FIRST]
-  [ -e "$out/$1/.done" ] && return 0
-  "$bin/psa-synth" -q --out "$out/$1" --sensor "$2" --sequences "$3" --frames "$4" --seed "$5" --first-sequence "${6:-0}"
-  touch "$out/$1/.done"
+declare -A sensor_seed=([v64]=2000 [v32]=4000 [nusc32]=6000)
+
+has_stage() { local s; for s in "${stages[@]}"; do [ "$s" = "$1" ] && return 0; done; return 1; }
+failures="$out/failures.txt"
+: > "$failures"
+# run NAME DIR CMD...: runs CMD with its output in DIR/run.log unless DIR/.done exists; records the wall time.
+run() {
+  local name="$1" dir="$2"; shift 2
+  [ -e "$dir/.done" ] && return 0
+  mkdir -p "$dir"
+  local t0; t0=$(date +%s)
+  if nice "$@" >> "$dir/run.log" 2>&1; then
+    printf '%s\t%s\t%d\n' "$name" "$(date -u +%FT%TZ)" $(( $(date +%s) - t0 )) >> "$out/times.tsv"
+    touch "$dir/.done"
+  else
+    echo "$name failed (exit $?); see $dir/run.log" | tee -a "$failures" >&2
+  fi
 }
+# At most PARALLEL runs at once.
+spawn() { while [ "$(jobs -rp | wc -l)" -ge "$parallel" ]; do wait -n || true; done; run "$@" & }
+drain() {
+  wait
+  if [ -s "$failures" ]; then echo "experiment_synthetic.sh: failed runs:" >&2; cat "$failures" >&2; exit 1; fi
+}
+stage_time() { printf 'stage:%s\t%s\t%d\n' "$1" "$(date -u +%FT%TZ)" $(( $(date +%s) - $2 )) >> "$out/times.tsv"; }
+
+# ---------------------------------------------------------------------------------------------------------------
+if has_stage data; then
+  t=$(date +%s); echo "== data (psa-synth): each set its own seed, so no scene repeats between sets =="
+  synth() {  # synth NAME SENSOR SEQUENCES FRAMES SEED FIRST
+    [ -e "$out/$1/.done" ] && return 0
+    "$bin/psa-synth" -q --out "$out/$1" --sensor "$2" --sequences "$3" --frames "$4" --seed "$5" --first-sequence "$6" -j 2
+    touch "$out/$1/.done"
+  }
+  synth pretrain_v64 v64 "${pre[0]}" "${pre[1]}" 1000 0
+  for s in $(printf '%s\n' $probe_sensors $ft_sensors | sort -u); do
+    synth "finetune_$s" "$s" "${ft[0]}" "${ft[1]}" "${sensor_seed[$s]}" 0
+    synth "test_$s" "$s" "${test_size[0]}" "${test_size[1]}" $(( ${sensor_seed[$s]} + 1000 )) 50
+  done
+  stage_time data "$t"
+fi
+
+if has_stage labels; then
+  t=$(date +%s); echo "== pseudo-labels on the pretraining set: psa-cluster, psa-fitboxes (fitted and GT oracle) =="
+  run psa-cluster "$out/clusters" "$bin/psa-cluster" "$out/pretrain_v64" --out "$out/clusters" -q -j 2
+  run psa-fitboxes "$out/boxes" "$bin/psa-fitboxes" "$out/pretrain_v64" --clusters "$out/clusters" --out "$out/boxes" -j 2 \
+    --eval --summary "$out/boxes/summary.json"
+  run psa-fitboxes-oracle "$out/boxes_oracle" "$bin/psa-fitboxes" "$out/pretrain_v64" --clusters "$out/clusters" \
+    --out "$out/boxes_oracle" -j 2 --oracle-gt --summary "$out/boxes_oracle/summary.json"
+  drain
+  stage_time labels "$t"
+fi
+
+ft_base=(--config "$cfg/finetune.yaml" --config "$cfg/finetune_small.yaml")
+if has_stage ladder; then
+  t=$(date +%s); echo "== sanity rung: scratch on every label of finetune_v64, then psa-eval on test_v64 =="
+  d="$out/ladder-scratch-all-v64"
+  resume=""; [ -e "$d/config.yaml" ] && resume="--resume"
+  # shellcheck disable=SC2086
+  run ladder "$d" "$bin/psa-finetune" -q --threads "$threads" --dataset "$out/finetune_v64" --pretrained none --labels-percent 100 \
+    --out "$d" "${ft_base[@]}" $ft_common --set train.max_steps="$ladder_steps" --set train.batch_size=2 --set train.checkpoint_every=250 $resume
+  run ladder-eval "$d/eval" "$bin/psa-eval" -q --threads 2 --model "$d/model.pt" --dataset "$out/test_v64" --split all \
+    --no-label-files --out "$d/eval"
+  run ladder-eval-train "$d/eval-train" "$bin/psa-eval" -q --threads 2 --model "$d/model.pt" --dataset "$out/finetune_v64" --split all \
+    --max-frames 40 --no-label-files --out "$d/eval-train"
+  drain
+  "$bin/psa-plot-log" -q "$d/log.jsonl" --keys loss,cross_entropy,lovasz --name loss_smoothed --smooth 0.95 || true
+  stage_time ladder "$t"
+fi
+
+# The pretraining rows: base configuration, ablation overlay, box cache.
+pt_config() {
+  case "$1" in
+    sc|dc|psa-sc|psa-dc) echo "--config $cfg/$1.yaml" ;;
+    psa-sc-nolpa) echo "--config $cfg/psa-sc.yaml --config $cfg/ablations/no-lpa.yaml" ;;
+    psa-sc-nobox) echo "--config $cfg/psa-sc.yaml --config $cfg/ablations/no-box-reg.yaml" ;;
+    psa-sc-oracle) echo "--config $cfg/psa-sc.yaml" ;;
+    *) echo "experiment_synthetic.sh: unknown method '$1'" >&2; return 1 ;;
+  esac
+}
+# Scene pooling gives one key per scene (4 per step): a 256-key queue is full after 64 steps, the paper's 8152
+# never would be in a run of a few hundred steps.
+pt_extra() { case "$1" in dc|psa-dc) echo "model.queue_size=256" ;; esac; }
+pt_boxes() { [ "$1" = psa-sc-oracle ] && echo "$out/boxes_oracle" || echo "$out/boxes"; }
+seeds_of() { case "$1" in sc|dc|psa-sc|psa-dc) echo "$pt_seeds" ;; *) echo "$abl_pt_seeds" ;; esac; }
 sets() { local s; for s in $1; do printf -- '--set %s ' "$s"; done; }
 
-start=$(date +%s)
-echo "== data (psa-synth) =="
-synth pretrain_v64 v64 $pre_seqs $pre_frames 1000
-synth finetune_v64 v64 $ft_seqs $ft_frames 2000
-synth test_v64 v64 1 $test_frames 3000 8
-synth finetune_v32 v32 $ft_seqs $ft_frames 4000
-synth test_v32 v32 1 $test_frames 5000 8
-
-declare -A backbone=([scratch]=none)
-if [ $have_pretrain = 1 ]; then
-  echo "== pseudo-labels (psa-cluster, psa-fitboxes) on the pretraining set =="
-  [ -e "$out/clusters/.done" ] || { "$bin/psa-cluster" "$out/pretrain_v64" --out "$out/clusters" -q -j "$threads"; touch "$out/clusters/.done"; }
-  [ -e "$out/boxes/.done" ] || { "$bin/psa-fitboxes" "$out/pretrain_v64" --clusters "$out/clusters" --out "$out/boxes" -q -j "$threads"; touch "$out/boxes/.done"; }
+if has_stage pretrain; then
+  t=$(date +%s); echo "== pretraining ($pt_steps steps each): $methods =="
   for m in $methods; do
-    cfg="$root/trainer/configs/$m.yaml"
-    if [ ! -f "$cfg" ]; then echo "note: $cfg missing; row $m skipped" >&2; continue; fi
-    run="$out/pretrain-$m"
-    echo "== pretrain $m =="
-    resume=""; [ -e "$run/config.yaml" ] && resume="--resume"
-    if [ ! -e "$run/backbone.pt" ]; then
-      # shellcheck disable=SC2046
-      "$bin/psa-train" --config "$cfg" $(sets "$pre_sets") --dataset "$out/pretrain_v64" --clusters "$out/clusters" \
-        --boxes "$out/boxes" --out "$run" --threads "$threads" $resume -q
-    fi
-    backbone[$m]="$run/backbone.pt"
+    for s in $(seeds_of "$m"); do
+      d="$out/pretrain-$m-s$s"
+      resume=""; [ -e "$d/config.yaml" ] && resume="--resume"
+      # shellcheck disable=SC2046,SC2086
+      spawn "pretrain-$m-s$s" "$d" "$bin/psa-train" $(pt_config "$m") $(sets "$pt_common $(pt_extra "$m") optim.max_steps=$pt_steps run.seed=$s data.seed=$s run.workers=1 run.checkpoint_every=100") \
+        --dataset "$out/pretrain_v64" --clusters "$out/clusters" --boxes "$(pt_boxes "$m")" --out "$d" --threads "$threads" $resume -q
+    done
   done
+  drain
+  for m in $methods; do for s in $(seeds_of "$m"); do
+    d="$out/pretrain-$m-s$s"
+    [ -e "$d/loss.png" ] || "$bin/psa-plot-log" -q "$d/log.jsonl" || true
+    [ -e "$d/accuracy.png" ] || "$bin/psa-plot-log" -q "$d/log.jsonl" --keys accuracy --name accuracy --smooth 0.9 || true
+    [ -e "$d/losses.png" ] || "$bin/psa-plot-log" -q "$d/log.jsonl" --keys loss_contrastive,loss_box --name losses --smooth 0.9 || true
+  done; done
+  stage_time pretrain "$t"
 fi
 
-# finetune_and_eval ROW METHOD FT_SET TEST_SET: one fine-tuning + evaluation per seed; prints the mIoUs.
-results="$out/results.tsv"
-: > "$results.new"
-finetune_and_eval() {
-  local row="$1" method="$2" ft="$3" test="$4" seed run
-  for seed in $seeds; do
-    run="$out/ft-$row-$method-s$seed"
-    if [ ! -e "$run/model.pt" ]; then
-      local resume=""; [ -e "$run/config.yaml" ] && resume="--resume"
-      # shellcheck disable=SC2046
-      "$bin/psa-finetune" -q --threads "$threads" --dataset "$out/$ft" --pretrained "${backbone[$method]}" \
-        --labels-percent $percent --out "$run" --config "$root/trainer/configs/finetune.yaml" \
-        --config "$root/trainer/configs/finetune_small.yaml" --set train.seed=$seed $ft_sets $resume
-    fi
-    [ -e "$run/eval/metrics.json" ] || "$bin/psa-eval" -q --threads "$threads" --model "$run/model.pt" --dataset "$out/$test" \
-      --split all --no-label-files --out "$run/eval" > /dev/null
-    python3 -c 'import json,sys; m=json.load(open(sys.argv[1])); print(sys.argv[2], sys.argv[3], sys.argv[4], m["miou"])' \
-      "$run/eval/metrics.json" "$row" "$method" "$seed" >> "$results.new"
+if has_stage probe; then
+  t=$(date +%s); echo "== linear probe: random init vs every pretrained backbone, per target sensor =="
+  for sensor in $probe_sensors; do
+    for r in $rand_seeds; do
+      d="$out/probe-$sensor-random-s$r"
+      spawn "probe-$sensor-random-s$r" "$d" "$bin/psa-probe" -q --threads "$threads" --backbone none --variant "$variant" \
+        --init-seed "$r" --train "$out/finetune_$sensor" --labels-percent 25 --test "$out/test_$sensor" --epochs "$probe_epochs" --out "$d"
+    done
+    for m in $methods; do for s in $(seeds_of "$m"); do
+      d="$out/probe-$sensor-$m-s$s"
+      [ -e "$out/pretrain-$m-s$s/backbone.pt" ] || { echo "note: no backbone for $m seed $s; probe skipped" >&2; continue; }
+      spawn "probe-$sensor-$m-s$s" "$d" "$bin/psa-probe" -q --threads "$threads" --backbone "$out/pretrain-$m-s$s/backbone.pt" \
+        --train "$out/finetune_$sensor" --labels-percent 25 --test "$out/test_$sensor" --epochs "$probe_epochs" --out "$d"
+    done; done
   done
-}
+  drain
+  stage_time probe "$t"
+fi
 
-for method in scratch $methods; do
-  [ -n "${backbone[$method]:-}" ] || continue
-  echo "== fine-tune + eval: $method (v64 -> v64) =="
-  finetune_and_eval same-sensor "$method" finetune_v64 test_v64
-done
-for method in scratch sc psa-sc; do
-  [ -n "${backbone[$method]:-}" ] || continue
-  echo "== fine-tune + eval: $method (pretrained v64 -> v32) =="
-  finetune_and_eval cross-sensor "$method" finetune_v32 test_v32
-done
-mv "$results.new" "$results"
+if has_stage finetune; then
+  t=$(date +%s); echo "== low-label fine-tuning: 1 frame of each of 10 scenes; scratch and $ft_methods =="
+  read -r -a pt_seed_list <<< "$pt_seeds"
+  for sensor in $ft_sensors; do
+    for m in scratch $ft_methods; do
+      k=0
+      for f in $ft_seeds; do
+        p="${pt_seed_list[$(( k % ${#pt_seed_list[@]} ))]}"; k=$((k + 1))
+        if [ "$m" = scratch ]; then pretrained=none; name="ft-$sensor-scratch-f$f"
+        else pretrained="$out/pretrain-$m-s$p/backbone.pt"; name="ft-$sensor-$m-p$p-f$f"
+          [ -e "$pretrained" ] || { echo "note: no backbone for $m seed $p; $name skipped" >&2; continue; }
+        fi
+        d="$out/$name"
+        resume=""; [ -e "$d/config.yaml" ] && resume="--resume"
+        # shellcheck disable=SC2086
+        spawn "$name" "$d" env EVAL="$bin/psa-eval" T="$threads" D="$d" TEST="$out/test_$sensor" bash -c '"$@" && "$EVAL" -q --threads "$T" --model "$D/model.pt" --dataset "$TEST" --split all --no-label-files --out "$D/eval"' \
+          _ "$bin/psa-finetune" -q --threads "$threads" --dataset "$out/finetune_$sensor" --pretrained "$pretrained" --labels-percent 25 \
+          --out "$d" "${ft_base[@]}" $ft_common --set "data.train_sequences=$low_label_sequences" --set train.max_steps="$ft_steps" \
+          --set train.batch_size=2 --set train.seed="$f" --set train.checkpoint_every=100 $resume
+      done
+    done
+  done
+  drain
+  stage_time finetune "$t"
+fi
 
-echo "== table (mIoU %, mean ± std over fine-tuning seeds; $percent % labels) =="
-python3 - "$results" "$methods" <<'PY' | tee "$out/table.md"
-import statistics, sys
-rows = {}
-for line in open(sys.argv[1]):
-    row, method, seed, miou = line.split()
-    rows.setdefault(row, {}).setdefault(method, []).append(100 * float(miou))
-methods = ["scratch"] + sys.argv[2].split()
-print("| setting | " + " | ".join(methods) + " |")
-print("|---" * (len(methods) + 1) + "|")
-for row in ("same-sensor", "cross-sensor"):
-    cells = []
-    for m in methods:
-        v = rows.get(row, {}).get(m)
-        if not v:
-            cells.append("n/a")
-        else:
-            sd = statistics.stdev(v) if len(v) > 1 else 0.0
-            cells.append(f"{statistics.mean(v):.2f} ± {sd:.2f} (n={len(v)})")
-    print(f"| {row} | " + " | ".join(cells) + " |")
-PY
-echo "experiment_synthetic.sh: done in $(( $(date +%s) - start )) s; results in $out (results.tsv, table.md)"
+if has_stage table; then
+  echo "== tables =="
+  python3 "$root/scripts/experiment_table.py" "$out" | tee "$out/table.md"
+fi
+echo "experiment_synthetic.sh: done; results in $out (table.md, times.tsv)"
