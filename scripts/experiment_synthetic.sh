@@ -4,7 +4,7 @@
 # linear probe and by low-label fine-tuning on held-out psa-synth scenes, same-sensor and cross-sensor?
 #
 # Usage: scripts/experiment_synthetic.sh [--quick] [--out DIR] [--bin DIR] [STAGE ...]
-#   STAGE       any of: data labels ladder pretrain probe finetune table (default: all, in that order)
+#   STAGE       any of: data labels views ladder pretrain probe finetune table (default: all, in that order)
 #   --quick     minutes: tiny sets and few steps (a smoke check of the script, not a result)
 #   --out DIR   work folder (default: datasets/experiment-synthetic[-quick] under the project root, git-ignored)
 #   --bin DIR   folder of the built tools (default: build/bin)
@@ -22,7 +22,14 @@
 # Every stage skips work whose output exists and resumes interrupted runs (--resume), so rerun after a kill.
 # Logs: each run's stdout/stderr in RUN/run.log; wall time per run in OUT/times.tsv.
 set -euo pipefail
-root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+# Runs take hours: execute a private copy, so that editing this file meanwhile cannot change a running instance.
+if [ -z "${PSA_EXPERIMENT_COPY:-}" ]; then
+  copy="$(mktemp "${TMPDIR:-/tmp}/experiment_synthetic.XXXXXX.sh")"
+  cp "$0" "$copy"
+  PSA_EXPERIMENT_COPY="$copy" PSA_EXPERIMENT_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)" exec bash "$copy" "$@"
+fi
+root="$PSA_EXPERIMENT_ROOT"
+trap 'rm -f "$PSA_EXPERIMENT_COPY"' EXIT
 quick=0
 out=""
 bin="$root/build/bin"
@@ -33,17 +40,17 @@ while [ $# -gt 0 ]; do
     --out) out="$2"; shift ;;
     --bin) bin="$2"; shift ;;
     -h|--help) sed -n '2,24p' "$0"; exit 0 ;;
-    data|labels|ladder|pretrain|probe|finetune|table) stages+=("$1") ;;
-    *) echo "experiment_synthetic.sh: unknown argument '$1' (stages: data labels ladder pretrain probe finetune table)" >&2; exit 2 ;;
+    data|labels|views|ladder|pretrain|probe|finetune|table) stages+=("$1") ;;
+    *) echo "experiment_synthetic.sh: unknown argument '$1' (stages: data labels views ladder pretrain probe finetune table)" >&2; exit 2 ;;
   esac
   shift
 done
-[ ${#stages[@]} -gt 0 ] || stages=(data labels ladder pretrain probe finetune table)
+[ ${#stages[@]} -gt 0 ] || stages=(data labels views ladder pretrain probe finetune table)
 if [ -z "$out" ]; then out="$root/datasets/experiment-synthetic$([ $quick = 1 ] && echo -quick || true)"; fi
 mkdir -p "$out"
 out="$(cd "$out" && pwd)"
 cfg="$root/trainer/configs"
-for tool in psa-synth psa-cluster psa-fitboxes psa-train psa-finetune psa-eval psa-probe psa-plot-log; do
+for tool in psa-synth psa-cluster psa-fitboxes psa-augment psa-train psa-finetune psa-eval psa-probe psa-plot-log; do
   [ -x "$bin/$tool" ] || { echo "experiment_synthetic.sh: $bin/$tool is not built (scripts/build.sh)" >&2; exit 1; }
 done
 export OMP_WAIT_POLICY=passive  # libgomp's spinning costs several-fold when processes share the cores
@@ -126,6 +133,27 @@ if has_stage labels; then
     --out "$out/boxes_oracle" -j 2 --oracle-gt --summary "$out/boxes_oracle/summary.json"
   drain
   stage_time labels "$t"
+fi
+
+if has_stage views; then
+  t=$(date +%s); echo "== the two views psa-train builds (psa-augment): points and boxes kept, with and without LPA =="
+  views="$out/views.tsv"
+  if [ ! -e "$views" ]; then
+    : > "$views.new"
+    n=0
+    for f in $(find "$out/pretrain_v64/sequences" -name '*.bin' | sort | awk 'NR % 4 == 1'); do
+      id="$(basename "$(dirname "$(dirname "$f")")")/$(basename "$f" .bin)"
+      for mode in lpa no-lpa; do
+        flag=""; [ $mode = no-lpa ] && flag="--no-beam"
+        # shellcheck disable=SC2086
+        "$bin/psa-augment" -q "$f" --clusters "$out/clusters/$id.clu" --boxes "$out/boxes/$id.box" -o "$out/views-png" --seed $n \
+          --frame-id "$id" $flag | python3 -c 'import json,sys; d=json.load(sys.stdin); v=d["views"]; print(sys.argv[1], sys.argv[2], v["original"]["points"], v["query"]["points"], v["key"]["points"], v["original"]["boxes"], v["query"]["boxes"], v["key"]["boxes"], sep="\t")' "$id" $mode >> "$views.new"
+      done
+      n=$((n + 1))
+    done
+    mv "$views.new" "$views"
+  fi
+  stage_time views "$t"
 fi
 
 ft_base=(--config "$cfg/finetune.yaml" --config "$cfg/finetune_small.yaml")

@@ -181,6 +181,18 @@ def main(out):
             if acc is not None:
                 print(f"\n{sub}: accepted boxes per frame, mean {acc:.1f}")
 
+    views = os.path.join(out, "views.tsv")
+    if os.path.exists(views):
+        acc = {}
+        for line in open(views):
+            _, mode, *nums = line.split("\t")
+            acc.setdefault(mode, []).append([int(x) for x in nums])
+        print("\n## The two views of psa-train (psa-augment on every 4th pretraining frame; mean per frame)\n")
+        print("| views | frames | points original | query | key | boxes original | query | key |\n|---|---|---|---|---|---|---|---|")
+        for mode, rows in sorted(acc.items()):
+            means = [statistics.mean(r[i] for r in rows) for i in range(6)]
+            print(f"| {mode} | {len(rows)} | " + " | ".join(f"{m:.0f}" if i < 3 else f"{m:.1f}" for i, m in enumerate(means)) + " |")
+
     print("\n## Linear probe (mIoU %, frozen backbone, 1 labelled frame of each of the 40 fine-tuning scenes)\n")
     probe = {}
     for f in glob.glob(os.path.join(out, "probe-*", "metrics.json")):
