@@ -23,17 +23,12 @@
 #include "psa/trainer/seg/predict.hpp"
 #include "psa/trainer/seg/seg_data.hpp"
 #include "psa/trainer/seg/seg_model.hpp"
+#include "psa/trainer/train/pretrain_loop.hpp"
 
 namespace fs = std::filesystem;
 namespace seg = psa::trainer::seg;
 
 namespace {
-
-c10::Device parse_device(const std::string& name) {
-  if (name == "cpu") return c10::Device(c10::kCPU);
-  if (name == "cuda") return c10::Device(c10::kCUDA);
-  throw psa::UsageError("--device must be cpu or cuda, got '" + name + "'");
-}
 
 // OUT/sequences/XX/predictions/NNNNNN.label for "XX/NNNNNN" (the layout evaluate_semantics.py reads), else
 // OUT/predictions/<id>.label.
@@ -62,7 +57,7 @@ int main(int argc, char** argv) {
   app.add_option("--voxel-size", voxel_size, "Voxel edge in metres (0 = 0.1, the fine-tuning default)");
   app.add_option("--max-frames", max_frames, "Evaluate at most this many frames (0 = all)");
   app.add_flag("--no-label-files", no_labels_out, "Skip writing the .label prediction files");
-  app.add_option("--device", device_name, "cpu or cuda");
+  app.add_option("--device", device_name, "cpu, cuda or cuda:N");
   app.add_option("--threads", threads, "Compute threads (0 = every CPU available)");
   psa::cli::add_common_options(app, common, /*with_config=*/false, /*with_jobs=*/false);
 
@@ -70,7 +65,7 @@ int main(int argc, char** argv) {
     psa::trainer::keep_freed_memory_for_reuse();
     if (voxel_size < 0) throw psa::UsageError("--voxel-size must be >= 0, got " + std::to_string(voxel_size));
     if (max_frames < 0) throw psa::UsageError("--max-frames must be >= 0, got " + std::to_string(max_frames));
-    const c10::Device device = parse_device(device_name);
+    const c10::Device device = psa::trainer::train::resolve_device(device_name);
     psa::trainer::set_compute_threads(threads);
 
     seg::SegModel model = seg::load_seg_model(model_file);

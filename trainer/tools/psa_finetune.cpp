@@ -22,6 +22,7 @@
 #include "psa/trainer/seg/finetune.hpp"
 #include "psa/trainer/seg/label_split.hpp"
 #include "psa/trainer/seg/seg_model.hpp"
+#include "psa/trainer/train/pretrain_loop.hpp"
 #include "psa/trainer/train/run_directory.hpp"
 
 namespace fs = std::filesystem;
@@ -76,11 +77,6 @@ struct FinetuneConfig {
   }
 };
 
-c10::Device parse_device(const std::string& name) {
-  if (name == "cpu") return c10::Device(c10::kCPU);
-  if (name == "cuda") return c10::Device(c10::kCUDA);
-  throw psa::UsageError("--device must be cpu or cuda, got '" + name + "'");
-}
 
 }  // namespace
 
@@ -96,7 +92,7 @@ int main(int argc, char** argv) {
   app.add_option("--labels-percent", labels_percent, "Share of labelled frames, (0, 100] (1 and 5 in the paper)");
   app.add_option("--out", out, "Run folder (config.yaml, label_split.txt, log.jsonl, checkpoints/, model.pt)")->required();
   app.add_flag("--resume", resume, "Continue the run in --out from its newest checkpoint");
-  app.add_option("--device", device_name, "cpu or cuda");
+  app.add_option("--device", device_name, "cpu, cuda or cuda:N");
   app.add_option("--threads", threads, "Compute threads (0 = every CPU available)");
   app.add_flag("--print-config", print_config, "Print the resolved configuration and exit");
   psa::trainer::DistributedOptions distributed;
@@ -114,7 +110,7 @@ int main(int argc, char** argv) {
       return 0;
     }
     cfg.train.validate();
-    const c10::Device device = parse_device(device_name);
+    const c10::Device device = psa::trainer::train::resolve_device(device_name);
     psa::trainer::set_compute_threads(threads);
 
     // Frames and the label split, before anything is written, so a bad dataset leaves no run folder behind.
