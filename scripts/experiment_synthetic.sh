@@ -17,6 +17,7 @@
 #   FT_METHODS    fine-tuning rows besides scratch [sc psa-sc dc psa-dc]
 #   FT_SENSORS    fine-tuning target sensors [v64]
 #   FT_SEEDS      fine-tuning seeds [0 1 2]; seed k fine-tunes the backbone of PT_SEEDS[k mod n]
+#   FT_SPLITS     labelled scenes per split: frame 0 of scenes 0..N-1 of the fine-tuning set [10]
 #   FT_STEPS      fine-tuning steps [200]; LADDER_STEPS for the all-labels scratch rung [1500]
 #   THREADS       compute threads per process [1]; PARALLEL processes at once [2]
 # Every stage skips work whose output exists and resumes interrupted runs (--resume), so rerun after a kill.
@@ -65,21 +66,20 @@ probe_sensors="${PROBE_SENSORS:-v64 v32 nusc32}"
 ft_methods="${FT_METHODS:-sc psa-sc dc psa-dc}"
 ft_sensors="${FT_SENSORS:-v64}"
 ft_seeds="${FT_SEEDS:-0 1 2}"
+ft_splits="${FT_SPLITS:-10}"
 if [ $quick = 1 ]; then
   pre=(2 3); ft=(2 2); test_size=(1 2)                  # sequences, frames
   pt_steps="${PT_STEPS:-3}"; ft_steps="${FT_STEPS:-2}"; ladder_steps="${LADDER_STEPS:-2}"
   variant=tiny
   pt_common="backbone=tiny optim.batch_size=2 model.queue_size=256 data.max_voxels=4000 model.moco_momentum=0.99"
   ft_common="--set model.variant=tiny --set data.max_points=4000"
-  low_label_sequences="[0]"
   probe_epochs=2
 else
-  pre=(16 10); ft=(40 4); test_size=(8 4)
+  pre=(200 1); ft=(40 4); test_size=(8 4)
   pt_steps="${PT_STEPS:-300}"; ft_steps="${FT_STEPS:-200}"; ladder_steps="${LADDER_STEPS:-1500}"
   variant=cpu
-  pt_common="backbone=cpu optim.batch_size=4 model.queue_size=4096 data.max_voxels=20000 model.moco_momentum=0.99"
+  pt_common="backbone=cpu optim.batch_size=4 optim.lr=0.015 model.queue_size=4096 data.max_voxels=20000 model.moco_momentum=0.99"
   ft_common="--set model.variant=cpu --set data.max_points=0"
-  low_label_sequences="[0,1,2,3,4,5,6,7,8,9]"           # 10 scenes; with --labels-percent 25, frame 0 of each
   probe_epochs=40
 fi
 declare -A sensor_seed=([v64]=2000 [v32]=4000 [nusc32]=6000)
@@ -183,9 +183,10 @@ pt_config() {
     *) echo "experiment_synthetic.sh: unknown method '$1'" >&2; return 1 ;;
   esac
 }
-# Scene pooling gives one key per scene (4 per step): a 256-key queue is full after 64 steps, the paper's 8152
-# never would be in a run of a few hundred steps.
-pt_extra() { case "$1" in dc|psa-dc) echo "model.queue_size=256" ;; esac; }
+# Scene pooling gives one key per scene (4 per step): the paper's 8152-key queue would never fill in a run of a few
+# hundred steps, and any queue longer than the 200-frame pretraining set holds the query's own frame again (an
+# earlier epoch's view of it) as a false negative. 128 keys are full after 32 steps and span 128 frames.
+pt_extra() { case "$1" in dc|psa-dc) echo "model.queue_size=128" ;; esac; }
 pt_boxes() { [ "$1" = psa-sc-oracle ] && echo "$out/boxes_oracle" || echo "$out/boxes"; }
 seeds_of() { case "$1" in sc|dc|psa-sc|psa-dc) echo "$pt_seeds" ;; *) echo "$abl_pt_seeds" ;; esac; }
 sets() { local s; for s in $1; do printf -- '--set %s ' "$s"; done; }
@@ -231,24 +232,28 @@ if has_stage probe; then
 fi
 
 if has_stage finetune; then
-  t=$(date +%s); echo "== low-label fine-tuning: 1 frame of each of 10 scenes; scratch and $ft_methods =="
+  t=$(date +%s); echo "== low-label fine-tuning: frame 0 of the first N scenes (N in $ft_splits); scratch and $ft_methods =="
   read -r -a pt_seed_list <<< "$pt_seeds"
   for sensor in $ft_sensors; do
-    for m in scratch $ft_methods; do
-      k=0
-      for f in $ft_seeds; do
-        p="${pt_seed_list[$(( k % ${#pt_seed_list[@]} ))]}"; k=$((k + 1))
-        if [ "$m" = scratch ]; then pretrained=none; name="ft-$sensor-scratch-f$f"
-        else pretrained="$out/pretrain-$m-s$p/backbone.pt"; name="ft-$sensor-$m-p$p-f$f"
-          [ -e "$pretrained" ] || { echo "note: no backbone for $m seed $p; $name skipped" >&2; continue; }
-        fi
-        d="$out/$name"
-        resume=""; [ -e "$d/config.yaml" ] && resume="--resume"
-        # shellcheck disable=SC2086
-        spawn "$name" "$d" env EVAL="$bin/psa-eval" T="$threads" D="$d" TEST="$out/test_$sensor" bash -c '"$@" && "$EVAL" -q --threads "$T" --model "$D/model.pt" --dataset "$TEST" --split all --no-label-files --out "$D/eval"' \
-          _ "$bin/psa-finetune" -q --threads "$threads" --dataset "$out/finetune_$sensor" --pretrained "$pretrained" --labels-percent 25 \
-          --out "$d" "${ft_base[@]}" $ft_common --set "data.train_sequences=$low_label_sequences" --set train.max_steps="$ft_steps" \
-          --set train.batch_size=2 --set train.seed="$f" --set train.checkpoint_every=100 $resume
+    for n in $ft_splits; do
+      if [ $quick = 1 ]; then sequences="[0]"; else sequences="[$(seq -s, 0 $((n - 1)))]"; fi
+      for m in scratch $ft_methods; do
+        k=0
+        for f in $ft_seeds; do
+          p="${pt_seed_list[$(( k % ${#pt_seed_list[@]} ))]}"; k=$((k + 1))
+          if [ "$m" = scratch ]; then pretrained=none; name="ft-$sensor-n$n-scratch-f$f"
+          else pretrained="$out/pretrain-$m-s$p/backbone.pt"; name="ft-$sensor-n$n-$m-p$p-f$f"
+            [ -e "$pretrained" ] || { echo "note: no backbone for $m seed $p; $name skipped" >&2; continue; }
+          fi
+          d="$out/$name"
+          resume=""; [ -e "$d/config.yaml" ] && resume="--resume"
+          # shellcheck disable=SC2086
+          spawn "$name" "$d" env EVAL="$bin/psa-eval" T="$threads" D="$d" TEST="$out/test_$sensor" bash -c \
+            '"$@" && "$EVAL" -q --threads "$T" --model "$D/model.pt" --dataset "$TEST" --split all --no-label-files --out "$D/eval"' \
+            _ "$bin/psa-finetune" -q --threads "$threads" --dataset "$out/finetune_$sensor" --pretrained "$pretrained" --labels-percent 25 \
+            --out "$d" "${ft_base[@]}" $ft_common --set "data.train_sequences=$sequences" --set train.max_steps="$ft_steps" \
+            --set train.batch_size=2 --set train.seed="$f" --set train.checkpoint_every=100 $resume
+        done
       done
     done
   done

@@ -219,11 +219,12 @@ def main(out):
     ft = {}
     for f in glob.glob(os.path.join(out, "ft-*", "eval", "metrics.json")):
         name = os.path.basename(os.path.dirname(os.path.dirname(f)))
-        mt = re.match(r"ft-([a-z0-9]+)-(.+?)(?:-p(\d+))?-f(\d+)$", name)
+        mt = re.match(r"ft-([a-z0-9]+)-n(\d+)-(.+?)(?:-p(\d+))?-f(\d+)$", name)
         if mt:
-            ft.setdefault(mt.group(1), {}).setdefault(mt.group(2), []).append(100 * load(f)["miou"])
+            key = f"{mt.group(1)}, {mt.group(2)} labelled frames"
+            ft.setdefault(key, {}).setdefault(mt.group(3), []).append(100 * load(f)["miou"])
     if ft:
-        print("| sensor | method | mIoU | vs scratch | vs baseline |\n|---|---|---|---|---|")
+        print("| target, split | method | mIoU | vs scratch | vs baseline |\n|---|---|---|---|---|")
         for s in sorted(ft):
             for m in sorted(ft[s], key=lambda m: rank.get(m, 99)):
                 v = ft[s][m]
