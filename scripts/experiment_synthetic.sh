@@ -80,7 +80,7 @@ else
   variant=cpu
   pt_common="backbone=cpu optim.batch_size=4 optim.lr=0.015 model.queue_size=4096 data.max_voxels=20000 model.moco_momentum=0.99"
   ft_common="--set model.variant=cpu --set data.max_points=0"
-  probe_epochs=40
+  probe_epochs=15                                       # the probe's loss is flat after ~10 epochs (docs/experiments.md)
 fi
 declare -A sensor_seed=([v64]=2000 [v32]=4000 [nusc32]=6000)
 
@@ -218,13 +218,13 @@ if has_stage probe; then
     for r in $rand_seeds; do
       d="$out/probe-$sensor-random-s$r"
       spawn "probe-$sensor-random-s$r" "$d" "$bin/psa-probe" -q --threads "$threads" --backbone none --variant "$variant" \
-        --init-seed "$r" --train "$out/finetune_$sensor" --labels-percent 25 --test "$out/test_$sensor" --epochs "$probe_epochs" --out "$d"
+        --init-seed "$r" --train "$out/finetune_$sensor" --labels-percent 25 --test "$out/test_$sensor" --epochs "$probe_epochs" --max-train-voxels 10000 --out "$d"
     done
     for m in $methods; do for s in $(seeds_of "$m"); do
       d="$out/probe-$sensor-$m-s$s"
       [ -e "$out/pretrain-$m-s$s/backbone.pt" ] || { echo "note: no backbone for $m seed $s; probe skipped" >&2; continue; }
       spawn "probe-$sensor-$m-s$s" "$d" "$bin/psa-probe" -q --threads "$threads" --backbone "$out/pretrain-$m-s$s/backbone.pt" \
-        --train "$out/finetune_$sensor" --labels-percent 25 --test "$out/test_$sensor" --epochs "$probe_epochs" --out "$d"
+        --train "$out/finetune_$sensor" --labels-percent 25 --test "$out/test_$sensor" --epochs "$probe_epochs" --max-train-voxels 10000 --out "$d"
     done; done
   done
   drain

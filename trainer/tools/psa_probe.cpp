@@ -25,6 +25,7 @@
 #include "psa/trainer/seg/label_split.hpp"
 #include "psa/trainer/seg/linear_probe.hpp"
 #include "psa/trainer/seg/seg_data.hpp"
+#include "psa/trainer/seg/seg_model.hpp"
 #include "psa/trainer/train/pretrain_loop.hpp"
 
 namespace fs = std::filesystem;
@@ -49,6 +50,20 @@ seg::SegSample read_sample(const psa::data::FrameRef& ref, const psa::data::Lear
   }
 }
 
+// psa-train's backbone.pt, or the backbone inside psa-finetune's model.pt (a supervised reference for the probe).
+psa::trainer::MinkUNet load_any_backbone(const std::string& file) {
+  try {
+    return psa::trainer::load_minkunet(file);
+  } catch (const psa::Error& as_checkpoint) {
+    try {
+      seg::SegModel model = seg::load_seg_model(file);
+      return model->backbone();
+    } catch (const psa::Error&) {
+      throw as_checkpoint;
+    }
+  }
+}
+
 double seconds_since(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
@@ -66,7 +81,7 @@ int main(int argc, char** argv) {
   int threads = 0;
   std::uint64_t init_seed = 0;
   seg::LinearProbeParams probe_params;
-  app.add_option("--backbone", backbone_file, "MinkUNet checkpoint (psa-train's backbone.pt) or 'none' for a random-init backbone")->required();
+  app.add_option("--backbone", backbone_file, "MinkUNet checkpoint (psa-train's backbone.pt), psa-finetune's model.pt (its backbone), or 'none' for a random-init backbone")->required();
   app.add_option("--variant", variant, "Backbone variant for --backbone none (reference, minkunet14, cpu, tiny)");
   app.add_option("--init-seed", init_seed, "Seed of the random initialisation for --backbone none");
   app.add_option("--train", train_dataset, "Labelled dataset the probe is trained on")->required();
@@ -115,7 +130,7 @@ int main(int argc, char** argv) {
       backbone = psa::trainer::MinkUNet(psa::trainer::minkunet_variant(variant));
       backbone_source = "random init (" + variant + ", seed " + std::to_string(init_seed) + ")";
     } else {
-      backbone = psa::trainer::load_minkunet(backbone_file);
+      backbone = load_any_backbone(backbone_file);
       const psa::FileIdentity id = psa::file_identity(backbone_file);
       backbone_source = fs::absolute(backbone_file).lexically_normal().string() + " (" + std::to_string(id.size) + " bytes, xxh3 " +
                         psa::to_hex(id.hash) + ")";

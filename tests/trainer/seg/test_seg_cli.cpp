@@ -234,6 +234,14 @@ TEST_F(SegCli, LinearProbeEndToEnd) {
   EXPECT_NE(m3["backbone"].get<std::string>().find("probe_backbone.pt"), std::string::npos);
   EXPECT_EQ(m3["norm"], "stored");
 
+  // The backbone of a fine-tuned segmentation model.
+  r = run_command(finetune(tmp("probe_ft"), "--pretrained none --labels-percent 100 --set train.max_steps=1"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = run_command(tool("psa-probe") + " --backbone " + (tmp("probe_ft") / "model.pt").string() + " --out " + tmp("probe_h").string() + common_args);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(nlohmann::json::parse(psa::read_file(tmp("probe_h") / "metrics.json"))["backbone"].get<std::string>().find("model.pt"),
+            std::string::npos);
+
   psa::write_file_atomic(tmp("probe_garbage.pt"), std::string("not a checkpoint"));
   r = run_command(tool("psa-probe") + " --backbone " + tmp("probe_garbage.pt").string() + " --out " + tmp("probe_d").string() + common_args);
   EXPECT_EQ(r.exit_code, 1) << r.err;
