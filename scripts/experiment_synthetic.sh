@@ -220,6 +220,12 @@ if has_stage probe; then
       spawn "probe-$sensor-random-s$r" "$d" "$bin/psa-probe" -q --threads "$threads" --backbone none --variant "$variant" \
         --init-seed "$r" --train "$out/finetune_$sensor" --labels-percent 25 --test "$out/test_$sensor" --epochs "$probe_epochs" --max-train-voxels 10000 --out "$d"
     done
+    # The supervised reference: the backbone of the sanity rung (fine-tuned on all 160 labelled v64 frames).
+    if [ -e "$out/ladder-scratch-all-v64/model.pt" ]; then
+      spawn "probe-$sensor-supervised-s0" "$out/probe-$sensor-supervised-s0" "$bin/psa-probe" -q --threads "$threads" \
+        --backbone "$out/ladder-scratch-all-v64/model.pt" --train "$out/finetune_$sensor" --labels-percent 25 --test "$out/test_$sensor" \
+        --epochs "$probe_epochs" --max-train-voxels 10000 --out "$out/probe-$sensor-supervised-s0"
+    fi
     for m in $methods; do for s in $(seeds_of "$m"); do
       d="$out/probe-$sensor-$m-s$s"
       [ -e "$out/pretrain-$m-s$s/backbone.pt" ] || { echo "note: no backbone for $m seed $s; probe skipped" >&2; continue; }

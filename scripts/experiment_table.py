@@ -114,7 +114,7 @@ def mean_of(rows, key):
 
 
 def main(out):
-    order = ["random", "scratch", "sc", "psa-sc", "dc", "psa-dc", "psa-sc-nolpa", "psa-sc-nobox", "psa-sc-oracle"]
+    order = ["supervised", "random", "scratch", "sc", "psa-sc", "dc", "psa-dc", "psa-sc-nolpa", "psa-sc-nobox", "psa-sc-oracle"]
     baseline = {"psa-sc": "sc", "psa-dc": "dc", "psa-sc-nolpa": "sc", "psa-sc-nobox": "sc", "psa-sc-oracle": "psa-sc"}
     rank = {m: i for i, m in enumerate(order)}
 
