@@ -18,7 +18,7 @@
 #   FT_SENSORS    fine-tuning target sensors [v64]
 #   FT_SEEDS      fine-tuning seeds [0 1 2]; seed k fine-tunes the backbone of PT_SEEDS[k mod n]
 #   FT_SPLITS     labelled scenes per split: frame 0 of scenes 0..N-1 of the fine-tuning set [10]
-#   FT_STEPS      fine-tuning steps [200]; LADDER_STEPS for the all-labels scratch rung [1500]
+#   FT_STEPS      fine-tuning steps [120]; LADDER_STEPS for the all-labels scratch rung [1500]
 #   THREADS       compute threads per process [1]; PARALLEL processes at once [2]
 # Every stage skips work whose output exists and resumes interrupted runs (--resume), so rerun after a kill.
 # Logs: each run's stdout/stderr in RUN/run.log; wall time per run in OUT/times.tsv.
@@ -76,7 +76,7 @@ if [ $quick = 1 ]; then
   probe_epochs=2
 else
   pre=(200 1); ft=(40 4); test_size=(8 4)
-  pt_steps="${PT_STEPS:-300}"; ft_steps="${FT_STEPS:-200}"; ladder_steps="${LADDER_STEPS:-1500}"
+  pt_steps="${PT_STEPS:-300}"; ft_steps="${FT_STEPS:-120}"; ladder_steps="${LADDER_STEPS:-1500}"
   variant=cpu
   pt_common="backbone=cpu optim.batch_size=4 optim.lr=0.015 model.queue_size=4096 data.max_voxels=20000 model.moco_momentum=0.99"
   ft_common="--set model.variant=cpu --set data.max_points=0"
