@@ -235,15 +235,17 @@ def main(out):
     times = os.path.join(out, "times.tsv")
     if os.path.exists(times):
         print("\n## Wall time\n")
-        per = {}
+        per, stages = {}, {}
         for line in open(times):
             name, _, sec = line.rstrip("\n").split("\t")
             if name.startswith("stage:"):
-                print(f"- stage {name[6:]}: {int(sec)} s (last invocation)")
+                stages.setdefault(name[6:], []).append(int(sec))
             else:
                 kind = re.sub(r"-(s|p|f)\d+.*$", "", name)
                 kind = re.sub(r"^(probe|ft)-[a-z0-9]+-.*", r"\1", kind)
                 per.setdefault(kind, []).append(int(sec))
+        for stage, v in stages.items():
+            print(f"- stage {stage}: {sum(v)} s of wall time over {len(v)} invocation(s) (parallel instances overlap)")
         for kind, v in sorted(per.items()):
             print(f"- {kind}: {len(v)} run(s), {sum(v)} s in all, {statistics.mean(v):.0f} s each on average")
 
