@@ -4,7 +4,7 @@
 # linear probe and by low-label fine-tuning on held-out psa-synth scenes, same-sensor and cross-sensor?
 #
 # Usage: scripts/experiment_synthetic.sh [--quick] [--out DIR] [--bin DIR] [STAGE ...]
-#   STAGE       any of: data labels views ladder pretrain probe finetune table (default: all, in that order)
+#   STAGE       any of: data labels views ladder pretrain probe finetune frozen table (default: all, in that order)
 #   --quick     minutes: tiny sets and few steps (a smoke check of the script, not a result)
 #   --out DIR   work folder (default: datasets/experiment-synthetic[-quick] under the project root, git-ignored)
 #   --bin DIR   folder of the built tools (default: build/bin)
@@ -20,6 +20,7 @@
 #   FT_SPLITS     labelled scenes per split: frame 0 of scenes 0..N-1 of the fine-tuning set [10]
 #   FT_STEPS      fine-tuning steps [120]; LADDER_STEPS for the all-labels scratch rung [1500]
 #   THREADS       compute threads per process [1]; PARALLEL processes at once [2]
+#   FROZEN_METHODS pretraining runs (seed 0) whose checkpoints the frozen stage re-measures [sc dc]
 # Every stage skips work whose output exists and resumes interrupted runs (--resume), so rerun after a kill.
 # Logs: each run's stdout/stderr in RUN/run.log; wall time per run in OUT/times.tsv.
 set -euo pipefail
@@ -41,12 +42,12 @@ while [ $# -gt 0 ]; do
     --out) out="$2"; shift ;;
     --bin) bin="$2"; shift ;;
     -h|--help) sed -n '2,24p' "$0"; exit 0 ;;
-    data|labels|views|ladder|pretrain|probe|finetune|table) stages+=("$1") ;;
-    *) echo "experiment_synthetic.sh: unknown argument '$1' (stages: data labels views ladder pretrain probe finetune table)" >&2; exit 2 ;;
+    data|labels|views|ladder|pretrain|probe|finetune|frozen|table) stages+=("$1") ;;
+    *) echo "experiment_synthetic.sh: unknown argument '$1' (stages: data labels views ladder pretrain probe finetune frozen table)" >&2; exit 2 ;;
   esac
   shift
 done
-[ ${#stages[@]} -gt 0 ] || stages=(data labels views ladder pretrain probe finetune table)
+[ ${#stages[@]} -gt 0 ] || stages=(data labels views ladder pretrain probe finetune frozen table)
 if [ -z "$out" ]; then out="$root/datasets/experiment-synthetic$([ $quick = 1 ] && echo -quick || true)"; fi
 mkdir -p "$out"
 out="$(cd "$out" && pwd)"
@@ -265,6 +266,37 @@ if has_stage finetune; then
   done
   drain
   stage_time finetune "$t"
+fi
+
+if has_stage frozen; then
+  # The pretext re-measured on frozen weights: each checkpoint of a pretraining run (and its random init) runs
+  # again with learning rate 0 and key momentum 1, on the same frames for every checkpoint, until the queue has been
+  # rewritten by that checkpoint's own key encoder. This separates a representation that gets worse at the pretext
+  # from a loss that rises because the negatives in the queue became consistent (the training-time queue mixes
+  # keys of older encoders). The -m0 run copies the query encoder into the key encoder first (no EMA lag).
+  t=$(date +%s); echo "== frozen pretext: checkpoints of ${FROZEN_METHODS:-sc dc} (seed 0) at lr 0 =="
+  for m in ${FROZEN_METHODS:-sc dc}; do
+    src="$out/pretrain-$m-s0"
+    [ -e "$src/backbone.pt" ] || { echo "note: no finished pretrain-$m-s0; frozen $m skipped" >&2; continue; }
+    # Steps: until the queue is rewritten once (SC ~160 cluster keys a step, DC 4 scene keys) and as long again.
+    case "$m" in dc|psa-dc) fsteps=64 ;; *) fsteps=52 ;; esac
+    [ $quick = 1 ] && fsteps=3
+    points="0"
+    for c in $(seq 100 100 "$pt_steps"); do [ -e "$src/checkpoints/step-$(printf %08d "$c").ckpt" ] && points="$points $c"; done
+    last="${points##* }"
+    for at in $points m0-$last; do
+      momentum=1; c="$at"
+      case "$at" in m0-*) momentum=0; c="${at#m0-}" ;; esac
+      init=""; [ "$c" != 0 ] && init="--init-from $src/checkpoints/step-$(printf %08d "$c").ckpt"
+      d="$out/frozen-$m-s0-at$at"
+      resume=""; [ -e "$d/config.yaml" ] && resume="--resume"
+      # shellcheck disable=SC2046,SC2086
+      spawn "frozen-$m-s0-at$at" "$d" "$bin/psa-train" $(pt_config "$m") $(sets "$pt_common $(pt_extra "$m") optim.lr=0 model.moco_momentum=$momentum optim.max_steps=$fsteps run.seed=0 data.seed=9 run.workers=1 run.checkpoint_every=0") \
+        --dataset "$out/pretrain_v64" --clusters "$out/clusters" --boxes "$(pt_boxes "$m")" --out "$d" --threads "$threads" $init $resume -q
+    done
+  done
+  drain
+  stage_time frozen "$t"
 fi
 
 if has_stage table; then

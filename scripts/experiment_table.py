@@ -193,6 +193,37 @@ def main(out):
             means = [statistics.mean(r[i] for r in rows) for i in range(6)]
             print(f"| {mode} | {len(rows)} | " + " | ".join(f"{m:.0f}" if i < 3 else f"{m:.1f}" for i, m in enumerate(means)) + " |")
 
+    frozen = sorted(glob.glob(os.path.join(out, "frozen-*", "log.jsonl")))
+    if frozen:
+        print("\n## Frozen pretext: each checkpoint re-run at learning rate 0 on the same frames\n")
+        print("Means over the steps after the checkpoint's own key encoder has rewritten the whole queue; the training "
+              "columns are the training log's mean over the 10 steps before the checkpoint (a queue of mixed encoder ages).\n")
+        print("| run | at step | key momentum | steps measured | InfoNCE | top-1 acc. | cos(q, k+) | mean cos(q, queue) | "
+              "queue mean cos | queue eff. rank | training InfoNCE | training top-1 |")
+        print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+        for f in frozen:
+            run = os.path.dirname(f)
+            mt = re.match(r"frozen-(.+)-s(\d+)-at(m0-)?(\d+)$", os.path.basename(run))
+            if not mt:
+                continue
+            method, seed, m0, at = mt.group(1), mt.group(2), mt.group(3), int(mt.group(4))
+            rows = read_log(f)
+            queue = int(config_value(run, "model.queue_size") or 0)
+            filled, start = 0, None
+            for i, r in enumerate(rows):
+                filled += r.get("clusters", 0)
+                if start is None and filled >= queue:
+                    start = i + 1
+            measured = rows[start:] if start is not None else []
+            source = os.path.join(out, f"pretrain-{method}-s{seed}", "log.jsonl")
+            train_rows = [r for r in read_log(source) if at - 10 < r["step"] <= at] if at > 0 and os.path.exists(source) else []
+            fmt = lambda v, d=3: "–" if v != v else f"{v:.{d}f}"
+            print(f"| {method} s{seed} | {at} | {'0 (key = query)' if m0 else '1 (as stored)'} | {len(measured)} | "
+                  f"{fmt(mean_of(measured, 'loss_contrastive'))} | {fmt(mean_of(measured, 'accuracy'))} | "
+                  f"{fmt(mean_of(measured, 'cos_positive'))} | {fmt(mean_of(measured, 'cos_negative'))} | "
+                  f"{fmt(mean_of(measured, 'queue_cosine'))} | {fmt(mean_of(measured, 'queue_rank'), 1)} | "
+                  f"{fmt(mean_of(train_rows, 'loss_contrastive'))} | {fmt(mean_of(train_rows, 'accuracy'))} |")
+
     print("\n## Linear probe (mIoU %, frozen backbone, 1 labelled frame of each of the 40 fine-tuning scenes)\n")
     probe = {}
     for f in glob.glob(os.path.join(out, "probe-*", "metrics.json")):

@@ -35,7 +35,7 @@ int main(int argc, char** argv) {
   CLI::App app{"Self-supervised pretraining of a MinkUNet (SC, DC, PSA-SC, PSA-DC, sc-delta); docs/training.md", "psa-train"};
   psa::cli::CommonOptions common;
   psa::cli::add_common_options(app, common, /*with_config=*/true, /*with_jobs=*/false);
-  std::string dataset, clusters, boxes, out, device;
+  std::string dataset, clusters, boxes, out, device, init_from;
   int threads = -1;
   bool resume = false, skip_bad = false, help_params = false;
   std::int64_t stop_after = 0;
@@ -47,6 +47,8 @@ int main(int argc, char** argv) {
   app.add_flag("--skip-bad", skip_bad, "Skip frames with missing, corrupt or stale caches and count them (data.skip_bad)");
   app.add_option("--device", device, "cpu | cuda | cuda:N (run.device)");
   app.add_option("--threads", threads, "Torch intra-op threads, 0 = every CPU (run.threads)");
+  app.add_option("--init-from", init_from,
+                 "Start from the model state of a psa-train checkpoint or run folder; optimiser, schedule and data start afresh (run.init_from)");
   app.add_flag("--help-params", help_params, "Print every configuration key with its resolved value and exit");
   app.add_option("--stop-after", stop_after, "Stop with a checkpoint once this many steps are done (tests, time-boxed jobs)");
   psa::trainer::DistributedOptions distributed;
@@ -57,6 +59,7 @@ int main(int argc, char** argv) {
     if (!device.empty()) tree.set("run.device", device, "--device");
     if (threads >= 0) tree.set("run.threads", std::to_string(threads), "--threads");
     if (skip_bad) tree.set("data.skip_bad", "true", "--skip-bad");
+    if (!init_from.empty()) tree.set("run.init_from", init_from, "--init-from");
     const auto config = psa::trainer::train::resolve_pretrain_config(tree);
     if (help_params) {
       std::fputs(config.describe().c_str(), stdout);

@@ -1,5 +1,5 @@
 // The pieces of the pretraining model, each against hand-computed values or a torch reference: box target
-// code, smooth L1, InfoNCE, the MoCo ring queue, the EMA update, synchronised batch norm vs BatchNorm1d, the
+// code, smooth L1, InfoNCE (and its similarity diagnostics), the embedding spread, the MoCo ring queue, the EMA update, synchronised batch norm vs BatchNorm1d, the
 // heads and the configuration presets.
 #include <ATen/ATen.h>
 #include <gtest/gtest.h>
@@ -15,6 +15,7 @@
 #include "psa/trainer/ssl/box_head.hpp"
 #include "psa/trainer/ssl/delta_heads.hpp"
 #include "psa/trainer/ssl/ema.hpp"
+#include "psa/trainer/ssl/embedding_spread.hpp"
 #include "psa/trainer/ssl/losses.hpp"
 #include "psa/trainer/ssl/moco_queue.hpp"
 #include "psa/trainer/ssl/pretrain_model_config.hpp"
@@ -136,6 +137,81 @@ TEST(InfoNce, HandValues) {
   ASSERT_TRUE(q.grad().defined());
   EXPECT_GT(q.grad().abs().sum().item<double>(), 0.0);
   EXPECT_FALSE(k.grad().defined());  // keys are constants of the loss
+}
+
+TEST(InfoNce, CosineDiagnostics) {
+  // Row 0 matches its key (cos 1) and sees negatives at 0 and 0.6 (mean 0.3); row 1 is orthogonal to its key and
+  // sees negatives at 1 and 0.8 (mean 0.9).
+  const at::Tensor q = rows({{2, 0}, {0, 1}}), k = rows({{1, 0}, {3, 0}});
+  const at::Tensor queue = rows({{0, 1}, {0.6F, 0.8F}});
+  const InfoNceResult r = info_nce(q, k, queue, 0.1);
+  EXPECT_NEAR(r.positive_cosine_sum.item<double>(), 1.0, 1e-6);
+  EXPECT_NEAR(r.negative_cosine_sum.item<double>(), 1.2, 1e-6);
+  EXPECT_FALSE(r.positive_cosine_sum.requires_grad());
+  const InfoNceResult no_queue = info_nce(q, k, at::Tensor(), 0.1);
+  EXPECT_EQ(no_queue.negative_cosine_sum.item<double>(), 0.0);
+  EXPECT_NEAR(no_queue.positive_cosine_sum.item<double>(), 1.0, 1e-6);
+  const InfoNceResult empty = info_nce(at::zeros({0, 2}), at::zeros({0, 2}), queue, 0.1);
+  EXPECT_EQ(empty.positive_cosine_sum.item<double>(), 0.0);
+  EXPECT_EQ(empty.negative_cosine_sum.item<double>(), 0.0);
+}
+
+// ---------------------------------------------------------------------------------------------- embedding spread
+
+TEST(EmbeddingSpread, HandValues) {
+  // Orthonormal rows: no shared direction; centred, 4 orthonormal points span a 3-dimensional simplex equally.
+  const EmbeddingSpread basis = embedding_spread(at::eye(4));
+  EXPECT_EQ(basis.rows, 4);
+  EXPECT_NEAR(basis.mean_cosine, 0.0, 1e-9);
+  EXPECT_NEAR(basis.effective_rank, 3.0, 1e-6);
+  // One direction, rows of any length: full agreement, rank 1.
+  const EmbeddingSpread same = embedding_spread(rows({{1, 2, 0}, {3, 6, 0}, {0.5F, 1, 0}}));
+  EXPECT_NEAR(same.mean_cosine, 1.0, 1e-9);
+  EXPECT_NEAR(same.effective_rank, 1.0, 1e-9);
+  // Two opposite rows: cosine -1, one axis.
+  const EmbeddingSpread opposite = embedding_spread(rows({{1, 0}, {-2, 0}}));
+  EXPECT_NEAR(opposite.mean_cosine, -1.0, 1e-9);
+  EXPECT_NEAR(opposite.effective_rank, 1.0, 1e-6);
+  // Lengths do not matter: the rows are normalised first.
+  const at::Tensor x = at::randn({50, 8}, at::TensorOptions().dtype(at::kDouble));
+  const at::Tensor scaled = x * (at::rand({50, 1}, at::TensorOptions().dtype(at::kDouble)) * 10 + 0.1);
+  EXPECT_NEAR(embedding_spread(x).mean_cosine, embedding_spread(scaled).mean_cosine, 1e-9);
+  EXPECT_NEAR(embedding_spread(x).effective_rank, embedding_spread(scaled).effective_rank, 1e-9);
+  // The pairwise mean equals the explicit N x N computation.
+  const at::Tensor u = x / x.norm(2, {1}, true);
+  const at::Tensor gram = u.matmul(u.t());
+  const double explicit_mean = (gram.sum().item<double>() - gram.trace().item<double>()) / (50.0 * 49.0);
+  EXPECT_NEAR(embedding_spread(x).mean_cosine, explicit_mean, 1e-9);
+}
+
+TEST(EmbeddingSpread, RandomAndCollapsedClouds) {
+  at::manual_seed(5);
+  // Isotropic: cosines average out, the rank approaches the width.
+  const EmbeddingSpread iso = embedding_spread(at::randn({2000, 16}));
+  EXPECT_LT(std::abs(iso.mean_cosine), 0.01);
+  EXPECT_GT(iso.effective_rank, 15.0);
+  EXPECT_LE(iso.effective_rank, 16.0 + 1e-6);
+  // Every row near one direction (plus small noise in 2 of 16 dimensions): high agreement, rank about 2.
+  at::Tensor collapsed = at::zeros({500, 16});
+  collapsed.select(1, 0).fill_(1.0);
+  collapsed.slice(1, 1, 3).copy_(0.05 * at::randn({500, 2}));
+  const EmbeddingSpread c = embedding_spread(collapsed);
+  EXPECT_GT(c.mean_cosine, 0.99);
+  EXPECT_LT(c.effective_rank, 2.5);
+}
+
+TEST(EmbeddingSpread, EdgeCasesAndErrors) {
+  EXPECT_EQ(embedding_spread(at::zeros({0, 4})).rows, 0);
+  const EmbeddingSpread one = embedding_spread(at::ones({1, 4}));
+  EXPECT_EQ(one.rows, 1);
+  EXPECT_EQ(one.mean_cosine, 0.0);
+  EXPECT_EQ(one.effective_rank, 0.0);
+  // Zero rows count but add no similarity.
+  EXPECT_NEAR(embedding_spread(rows({{1, 0}, {1, 0}, {0, 0}})).mean_cosine, 2.0 / 6.0, 1e-9);
+  EXPECT_THROW(embedding_spread(at::ones({4})), Error);
+  EXPECT_THROW(embedding_spread(at::ones({2, 2}, at::kLong)), Error);
+  EXPECT_THROW(embedding_spread(rows({{1, 0}, {NAN, 0}})), Error);
+  EXPECT_THROW(embedding_spread(rows({{1, 0}, {INFINITY, 0}})), Error);
 }
 
 TEST(InfoNce, EmptyBatchEmptyQueueAndErrors) {

@@ -89,8 +89,17 @@ TEST_F(TrainEndToEnd, LossesFallOnATinyModel) {
   EXPECT_LT(mean("loss_box", 18, 24), 0.85 * mean("loss_box", 0, 6));
   EXPECT_LT(mean("loss", 18, 24), 0.92 * mean("loss", 1, 7));
   for (const char* key : {"lr", "loss_contrastive", "loss_box", "grad_norm", "ms_data", "ms_forward", "ms_backward", "ms_step",
-                          "voxels_query", "voxels_key", "clusters"})
+                          "voxels_query", "voxels_key", "clusters", "cos_positive", "cos_negative", "queue_cosine", "queue_rank"})
     EXPECT_TRUE(records.back().contains(key)) << key;
+  // The similarity diagnostics are cosines and a rank within the embedding width.
+  for (const auto& record : records) {
+    EXPECT_GE(record["cos_positive"].get<double>(), -1.0);
+    EXPECT_LE(record["cos_positive"].get<double>(), 1.0);
+    EXPECT_GE(record["cos_negative"].get<double>(), -1.0);
+    EXPECT_LE(record["cos_negative"].get<double>(), 1.0);
+    EXPECT_GE(record["queue_rank"].get<double>(), 1.0);
+    EXPECT_LE(record["queue_rank"].get<double>(), 128.0 + 1e-6);
+  }
   EXPECT_GT(records.front()["lr"].get<double>(), records.back()["lr"].get<double>());
   EXPECT_TRUE(fs::exists(out / "backbone.pt"));
   EXPECT_TRUE(fs::exists(out / "config.yaml"));
@@ -145,6 +154,56 @@ TEST_F(TrainEndToEnd, ResumeContinuesBitForBit) {
   r = train(whole, "");
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("--resume"), std::string::npos) << r.err;
+}
+
+// Trainable weights only: batch-norm running statistics move even at learning rate 0.
+void expect_same_parameters(const fs::path& a, const fs::path& b) {
+  MinkUNet x = load_minkunet(a), y = load_minkunet(b);
+  const auto px = x->named_parameters(), py = y->named_parameters();
+  ASSERT_EQ(px.size(), py.size());
+  for (const auto& item : px) EXPECT_TRUE(at::equal(item.value(), py[item.key()])) << item.key();
+}
+
+TEST_F(TrainEndToEnd, WarmStartFromAnotherRun) {
+  const fs::path source = *tmp_ / "run-source", frozen = *tmp_ / "run-frozen";
+  auto r = train(source, "");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  // A run folder names its newest checkpoint; at learning rate 0 the exported weights are the source's.
+  const std::string frozen_args = "--init-from " + source.string() + " --set optim.lr=0 --set model.moco_momentum=1 --set optim.max_steps=2";
+  r = train(frozen, frozen_args);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  expect_same_parameters(source / "backbone.pt", frozen / "backbone.pt");
+  const auto log = JsonlLog::read(frozen / "log.jsonl");
+  ASSERT_EQ(log.size(), 2u);
+  EXPECT_EQ(log.front()["step"], 1);  // a fresh schedule, not the source's step 7
+  EXPECT_EQ(log.front()["lr"].get<double>(), 0.0);
+  // The same run from a random init differs: the weights did come from the source.
+  const fs::path cold = *tmp_ / "run-cold";
+  r = train(cold, "--set optim.lr=0 --set optim.max_steps=1");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  MinkUNet a = load_minkunet(source / "backbone.pt"), b = load_minkunet(cold / "backbone.pt");
+  EXPECT_FALSE(at::equal(a->parameters().front(), b->parameters().front()));
+
+  // A step file works as well, and init_from is part of the run's identity: another source refuses --resume.
+  const fs::path from_step = *tmp_ / "run-from-step";
+  r = train(from_step, "--init-from " + (source / "checkpoints" / "step-00000004.ckpt").string() + " --set optim.max_steps=2");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = train(from_step, "--resume --init-from " + source.string() + " --set optim.max_steps=2");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("run.init_from"), std::string::npos) << r.err;
+
+  // Bad sources: missing path, a folder without checkpoints, a checkpoint of another model shape.
+  r = train(*tmp_ / "run-init-missing", "--init-from " + (*tmp_ / "nope.ckpt").string());
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("nope.ckpt does not exist"), std::string::npos) << r.err;
+  fs::create_directories(*tmp_ / "no-checkpoints");
+  r = train(*tmp_ / "run-init-empty", "--init-from " + (*tmp_ / "no-checkpoints").string());
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("holds no checkpoint"), std::string::npos) << r.err;
+  r = train(*tmp_ / "run-init-shape", "--init-from " + source.string() + " --set model.queue_size=128");
+  EXPECT_NE(r.exit_code, 0);
+  EXPECT_NE(r.err.find("does not fit"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("last.ckpt"), std::string::npos) << "the error should name the file: " << r.err;
 }
 
 TEST_F(TrainEndToEnd, BadInput) {

@@ -1,6 +1,7 @@
 // The training-state checkpoint: an interrupted toy run restored into fresh objects continues bit for bit
 // (weights, buffers, momentum, generator), the info round-trips, and bad files fail with the file named.
 #include <ATen/ATen.h>
+#include <ATen/CPUGeneratorImpl.h>
 #include <gtest/gtest.h>
 #include <torch/nn/module.h>
 #include <torch/nn/modules/linear.h>
@@ -77,6 +78,38 @@ TEST(TrainingState, RestoredRunContinuesBitForBit) {
   EXPECT_TRUE(at::equal(second->linear->weight, reference->linear->weight));
   EXPECT_TRUE(at::equal(second->linear->bias, reference->linear->bias));
   EXPECT_EQ(second->seen.item<std::int64_t>(), 6);  // buffers come back too; the inputs came from the restored generator
+}
+
+// The next at::rand({4}) of the global generator, without consuming it.
+at::Tensor next_draw() {
+  at::Generator generator = at::detail::getDefaultCPUGenerator();
+  const at::Tensor state = generator.get_state();
+  const at::Tensor draw = at::rand({4});
+  generator.set_state(state);
+  return draw;
+}
+
+TEST(TrainingState, WarmStartLeavesTheGeneratorsAlone) {
+  at::manual_seed(7);
+  Toy first;
+  auto first_sgd = make_sgd(first->parameters(), {});
+  train(first, *first_sgd, 2);
+  test::TempDir tmp;
+  const auto file = tmp / "state.ckpt";
+  write_file_atomic(file, serialize_training_state({{{"model", first.get()}}, first_sgd.get()}, {}));
+
+  at::manual_seed(99);
+  Toy second;
+  const at::Tensor expected_draw = next_draw();
+  TrainingStateRefs model_only{{{"model", second.get()}}, nullptr};
+  model_only.restore_generators = false;
+  restore_training_state(file, model_only);
+  EXPECT_TRUE(at::equal(second->linear->weight, first->linear->weight));  // the weights come from the file ...
+  EXPECT_TRUE(at::equal(at::rand({4}), expected_draw));                 // ... the random stream stays this run's
+  // With the default the generator is the file's: the next draw differs.
+  const at::Tensor before = next_draw();
+  restore_training_state(file, {{{"model", second.get()}}, nullptr});
+  EXPECT_FALSE(at::equal(at::rand({4}), before));
 }
 
 TEST(TrainingState, IdenticalStatesGiveIdenticalBytes) {

@@ -54,13 +54,21 @@ InfoNceResult info_nce(const at::Tensor& q, const at::Tensor& k, const at::Tenso
   if (result.count == 0) {
     result.loss_sum = q.sum() * 0.0;
     result.correct = at::zeros({}, q.options().requires_grad(false));
+    result.positive_cosine_sum = result.correct.clone();
+    result.negative_cosine_sum = result.correct.clone();
     return result;
   }
   const at::Tensor qn = l2_normalise(q);
   const at::Tensor kn = l2_normalise(k.detach().to(q.options()));
   const at::Tensor positive = (qn * kn).sum(1, /*keepdim=*/true);
   at::Tensor logits = positive;
-  if (queue.defined() && queue.numel() > 0) logits = at::cat({positive, qn.matmul(queue.detach().to(q.options()).t())}, 1);
+  result.negative_cosine_sum = at::zeros({}, q.options().requires_grad(false));
+  if (queue.defined() && queue.numel() > 0) {
+    const at::Tensor negatives = qn.matmul(queue.detach().to(q.options()).t());
+    logits = at::cat({positive, negatives}, 1);
+    result.negative_cosine_sum = negatives.detach().mean(1).sum();
+  }
+  result.positive_cosine_sum = positive.detach().sum();
   logits = logits / temperature;
   result.loss_sum = -at::log_softmax(logits, 1).select(1, 0).sum();
   const at::Tensor detached = logits.detach();

@@ -205,7 +205,8 @@ PretrainStepOutput PretrainModelImpl::forward(const PretrainBatch& batch, const 
   std::vector<double> host_counts = {static_cast<double>(nce.count), static_cast<double>(foreground_rows), static_cast<double>(query_input.tensor.rows()),
                                      static_cast<double>(key_input.tensor.rows())};
   const at::Tensor counts = at::from_blob(host_counts.data(), {4}, at::TensorOptions().dtype(at::kDouble)).clone().to(dev);
-  const at::Tensor local = at::cat({counts, at::stack({entry(nce.correct), entry(nce.loss_sum), entry(box_sum), entry(delta_sum)})});
+  const at::Tensor local = at::cat({counts, at::stack({entry(nce.correct), entry(nce.loss_sum), entry(box_sum), entry(delta_sum),
+                                                       entry(nce.positive_cosine_sum), entry(nce.negative_cosine_sum)})});
   const at::Tensor global = collectives.all_reduce_sum(local).cpu().contiguous();
   const double* g = global.data_ptr<double>();
   const double segments = g[0], foreground = g[1];
@@ -223,6 +224,8 @@ PretrainStepOutput PretrainModelImpl::forward(const PretrainBatch& batch, const 
   out.loss_contrastive = g[5] / std::max(segments, 1.0);
   out.loss_box = g[6] / std::max(foreground, 1.0);
   out.loss_delta = g[7] / std::max(segments, 1.0);
+  out.positive_cosine = g[8] / std::max(segments, 1.0);
+  out.negative_cosine = g[9] / std::max(segments, 1.0);
   out.loss_total = config_.contrastive_weight * out.loss_contrastive + (box_head_ ? config_.box_weight * out.loss_box : 0.0) +
                    (delta_heads_ ? config_.delta_weight * out.loss_delta : 0.0);
   out.contrastive_skipped = segments < 1.0;
@@ -234,6 +237,8 @@ PretrainStepOutput PretrainModelImpl::forward(const PretrainBatch& batch, const 
   }
   return out;
 }
+
+EmbeddingSpread PretrainModelImpl::queue_spread() const { return embedding_spread(queue_->keys()); }
 
 void PretrainModelImpl::after_step(const PretrainStepOutput& output, const Collectives& collectives) {
   if (!output.keys.defined()) throw Error("after_step needs the output of forward (its keys are undefined)");

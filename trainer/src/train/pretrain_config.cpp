@@ -84,6 +84,7 @@ struct Binding {
     run.add("prefetch_batches", &r.prefetch_batches, "batches loaded ahead");
     run.add("device", &r.device, "cpu | cuda | cuda:N");
     run.add("threads", &r.threads, "torch intra-op threads; 0 = all CPUs");
+    run.add("init_from", &r.init_from, "checkpoint or run folder whose model state starts this run; empty = random init");
     sections.emplace_back("run.", std::move(run));
   }
 
@@ -196,7 +197,9 @@ std::string PretrainConfig::to_yaml() const {
 
 std::uint64_t PretrainConfig::trajectory_hash() const {
   PretrainConfig copy = *this;
-  const std::string text = Binding(copy).yaml({"run."}) + "run.seed: " + std::to_string(run.seed) + "\n";
+  std::string text = Binding(copy).yaml({"run."}) + "run.seed: " + std::to_string(run.seed) + "\n";
+  // Only when set, so the hashes of runs started before the key existed stay valid for --resume.
+  if (!run.init_from.empty()) text += "run.init_from: " + run.init_from + "\n";
   return hash64(text);
 }
 

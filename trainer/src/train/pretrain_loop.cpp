@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <optional>
 
 #include "psa/common/error.hpp"
@@ -68,6 +69,19 @@ std::optional<TrainingStateInfo> resume_from_newest(const RunDirectory& run, con
     }
   }
   return std::nullopt;
+}
+
+// run.init_from names a checkpoint file or a run folder (then its last.ckpt, else its newest step checkpoint).
+std::filesystem::path init_checkpoint(const std::string& name) {
+  namespace fs = std::filesystem;
+  const fs::path path(name);
+  std::error_code ec;
+  if (!fs::exists(path, ec)) throw UsageError("run.init_from: " + name + " does not exist");
+  if (!fs::is_directory(path, ec)) return path;
+  const RunDirectory source(path, {/*resume=*/true, /*writer=*/false});
+  const std::vector<fs::path> candidates = source.resume_candidates();
+  if (candidates.empty()) throw UsageError("run.init_from: the run folder " + name + " holds no checkpoint (checkpoints/*.ckpt)");
+  return candidates.front();
 }
 
 }  // namespace
@@ -135,6 +149,17 @@ PretrainResult run_pretraining(const PretrainConfig& config, const PretrainDataP
       log::info("resuming at step " + std::to_string(step) + " (epoch " + std::to_string(epoch) + ", batch " +
                 std::to_string(batch_in_epoch) + ")");
     }
+  }
+  if (result.resumed_from < 0 && !config.run.init_from.empty()) {
+    // A warm start: the model state only; optimiser momentum, schedule, step and data order are this run's own.
+    const std::filesystem::path source = init_checkpoint(config.run.init_from);
+    TrainingStateRefs model_only;
+    model_only.modules = refs.modules;
+    model_only.restore_generators = false;
+    const TrainingStateInfo from = restore_training_state(source, model_only);
+    const auto method = from.extra.find("method");
+    log::info("model initialised from " + source.string() + " (step " + std::to_string(from.step) +
+              (method != from.extra.end() ? ", method " + method->second : std::string()) + ")");
   }
   if (writer) run.write_config(config_yaml);
   std::optional<JsonlLog> log_file;
@@ -208,6 +233,8 @@ PretrainResult run_pretraining(const PretrainConfig& config, const PretrainDataP
                                {"loss_box", out.loss_box},
                                {"loss_delta", out.loss_delta},
                                {"accuracy", out.accuracy},
+                               {"cos_positive", out.positive_cosine},
+                               {"cos_negative", out.negative_cosine},
                                {"grad_norm", grad_norm},
                                {"ms_data", ms_between(t0, t1)},
                                {"ms_forward", ms_between(t1, t2)},
@@ -221,6 +248,11 @@ PretrainResult run_pretraining(const PretrainConfig& config, const PretrainDataP
                                {"foreground_voxels", out.foreground_voxels},
                                {"replacements", batch->replacements},
                                {"skipped_bad", batch->skipped_bad}};
+      if (model->config().queue_size > 0) {
+        const EmbeddingSpread spread = model->queue_spread();
+        record["queue_cosine"] = spread.mean_cosine;
+        record["queue_rank"] = spread.effective_rank;
+      }
       log_file->append(record);
     }
     progress.set_status(format_status(out, lr));

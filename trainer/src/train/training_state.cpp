@@ -260,6 +260,7 @@ TrainingStateInfo restore_training_state(const fs::path& file, const TrainingSta
       throw Error("training state optimiser does not fit (other parameters?): " + excerpt(e), {file.string(), ""});
     }
   }
+  if (!refs.restore_generators) return info;
   auto gens = generators();
   for (std::size_t i = 0; i < gens.size(); ++i) {
     at::Tensor state;

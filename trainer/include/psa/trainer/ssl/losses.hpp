@@ -21,6 +21,8 @@ struct InfoNceResult {
   std::int64_t count = 0;       // M, the rows summed
   at::Tensor correct;           // scalar (float, no grad): rows whose positive logit is the arg-max (top-1 hits);
                                 // a tensor so a GPU step needs no extra host sync
+  at::Tensor positive_cosine_sum;  // scalar (no grad): sum over rows of cos(q, k+), the positive similarity
+  at::Tensor negative_cosine_sum;  // scalar (no grad): sum over rows of the mean cos(q, queue row); 0 without a queue
 };
 
 // MoCo InfoNCE. q and k [M, D] are L2-normalised here (rows of zeros stay zero); queue [K, D] is used as given,

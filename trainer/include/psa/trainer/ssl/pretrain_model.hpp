@@ -19,6 +19,7 @@
 #include "psa/trainer/minkunet.hpp"
 #include "psa/trainer/ssl/box_head.hpp"
 #include "psa/trainer/ssl/delta_heads.hpp"
+#include "psa/trainer/ssl/embedding_spread.hpp"
 #include "psa/trainer/ssl/moco_queue.hpp"
 #include "psa/trainer/ssl/pretrain_model_config.hpp"
 #include "psa/trainer/ssl/projection_head.hpp"
@@ -36,6 +37,8 @@ struct PretrainStepOutput {
   double loss_box = 0;          // mean over foreground voxels of the summed 8-code smooth L1
   double loss_delta = 0;        // mean over segments of the summed 3-code smooth L1
   double accuracy = 0;          // share of segments whose positive key wins against every queue key
+  double positive_cosine = 0;   // mean over segments of cos(query, its positive key)
+  double negative_cosine = 0;   // mean over segments of the mean cos(query, queue key): high means hard negatives
   std::int64_t segments = 0;           // contrasted segments (scenes for DC); segments without voxels in a view are left out
   std::int64_t foreground_voxels = 0;  // voxels of both views with a box target
   std::int64_t query_voxels = 0;       // voxels of the query view
@@ -69,6 +72,9 @@ class PretrainModelImpl : public torch::nn::Module {
   const ProjectionHead& projection() const { return query_projection_; }
   const ProjectionHead& key_projection() const { return key_projection_; }
   const MoCoQueue& queue() const { return queue_; }
+  // Spread of the queue's keys (mean pairwise cosine, effective rank): whether the negatives collapse. The queue
+  // is the same on every rank, so this needs no communication.
+  EmbeddingSpread queue_spread() const;
   const PretrainModelConfig& config() const { return config_; }
   c10::Device device() const;
   std::int64_t batches_without_segments() const { return batches_without_segments_; }

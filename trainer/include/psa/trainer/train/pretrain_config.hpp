@@ -44,6 +44,8 @@ struct PretrainRunParams {
   int prefetch_batches = 2;             // batches loaded ahead
   std::string device = "cpu";           // cpu | cuda | cuda:N
   int threads = 0;                      // torch intra-op threads; 0 = every CPU this process may use
+  std::string init_from;                // psa-train checkpoint (or run folder: its newest) whose model state (both
+                                        // encoders, heads, queue) starts a fresh run; "" = random init
 
   void validate() const;  // psa::UsageError naming the key
 };

@@ -42,6 +42,7 @@ struct TrainingStateInfo {
 struct TrainingStateRefs {
   std::vector<std::pair<std::string, torch::nn::Module*>> modules;  // saved as module/<name>; names must be unique
   torch::optim::Optimizer* optimizer = nullptr;                     // may be null (evaluation-only state)
+  bool restore_generators = true;  // false: restore leaves the torch generators alone (a warm start keeps its own seed)
 };
 
 // The checkpoint bytes: info, modules, optimiser and the torch generator states. Throws psa::Error on failure.
