@@ -2,7 +2,7 @@
 file(GLOB PSA_DATA_SOURCES CONFIGURE_DEPENDS src/*.cpp)
 add_library(psa_data STATIC ${PSA_DATA_SOURCES})
 target_include_directories(psa_data PUBLIC include)
-target_link_libraries(psa_data PUBLIC psa_common nlohmann_json::nlohmann_json PRIVATE yaml-cpp)
+target_link_libraries(psa_data PUBLIC psa_common Eigen3::Eigen nlohmann_json::nlohmann_json PRIVATE yaml-cpp)
 
 # Data tables live in editable files and are compiled in, so the tools stay relocatable.
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/sensors/sensors.yaml)

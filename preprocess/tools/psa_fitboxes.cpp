@@ -21,6 +21,7 @@
 #include "psa/common/log.hpp"
 #include "psa/common/memory.hpp"
 #include "psa/data/boxes_json.hpp"
+#include "psa/data/gt_boxes.hpp"
 #include "psa/data/dataset.hpp"
 #include "psa/data/frame.hpp"
 #include "psa/preprocess/batch/batch_runner.hpp"
@@ -75,7 +76,7 @@ int main(int argc, char** argv) {
   app.add_option("--shard", shard_text, "Process only shard I of N (I/N, 0-based): for Slurm arrays and xargs -P");
   app.add_flag("--force", force, "Recompute frames whose box cache is up to date");
   app.add_flag("--eval", eval,
-               "Score boxes against GT boxes where a frame has them (sequences/XX/boxes/*.json, <name>.boxes.json)");
+               "Score boxes against GT boxes where a frame has them (sequences/XX/boxes/*.json, <name>.boxes.json, KITTI label_2 + calib)");
   app.add_flag("--oracle-gt", oracle,
                "Write the GT boxes instead of the fitted ones (each to the cluster holding its points; the rest rejected): "
                "the oracle targets of docs/experiments.md; every frame needs a GT boxes file");
@@ -121,9 +122,9 @@ int main(int argc, char** argv) {
       const FileIdentity source = file_identity(ref.points);
       // Boxes fitted to clusters of another version of the frame would be wrong: refuse, do not refit.
       cache::verify_source(cluster_header, source, ref.points, cluster_file);
-      const auto gt_path = eval || oracle ? preprocess::gt_boxes_path(ref) : std::nullopt;
+      const auto gt_path = eval || oracle ? data::find_gt_boxes(ref) : std::nullopt;
       if (oracle && !gt_path)
-        throw Error("--oracle-gt: the frame has no GT boxes file (sequences/XX/boxes/NNNNNN.json or <name>.boxes.json)",
+        throw Error("--oracle-gt: the frame has no GT boxes file (sequences/XX/boxes/NNNNNN.json, <name>.boxes.json or KITTI label_2 + calib)",
                     {ref.points.string(), ref.id});
       const bool fresh = !force && cache::is_up_to_date(box_file, source, params_hash, dependency);
       if (fresh && !(eval && gt_path)) {
@@ -146,7 +147,7 @@ int main(int argc, char** argv) {
       o.ms["fit"] = result.ms_fit;
       o.ms["filter"] = result.ms_filter;
       std::optional<std::vector<data::GtBox>> gt;
-      if (gt_path) gt = data::read_boxes_json(*gt_path);
+      if (gt_path) gt = data::read_gt_boxes(*gt_path);
       if (oracle) {
         result.records = preprocess::oracle_gt_records(frame.cloud, clusters.labels, result.records, *gt);
         result.accepted = 0;

@@ -17,6 +17,7 @@
 #include "psa/data/boxes_json.hpp"
 #include "psa/data/dataset.hpp"
 #include "psa/data/frame.hpp"
+#include "psa/data/gt_boxes.hpp"
 #include "psa/preprocess/boxes/box_eval.hpp"
 #include "psa/viz/bev_view.hpp"
 
@@ -55,7 +56,7 @@ int main(int argc, char** argv) {
   app.add_option("--clusters", clusters, "Cluster cache folder (or, for one frame, the .clu file); "
                                          "without it every point is drawn as noise");
   app.add_option("--boxes", boxes, "Box cache folder (or, for one frame, the .box file)");
-  app.add_option("--gt", gt, "GT boxes: auto (beside the frame, if any), none, or a .json file for one frame");
+  app.add_option("--gt", gt, "GT boxes: auto (beside the frame: boxes/*.json, <name>.boxes.json or KITTI label_2 + calib), none, or a .json file for one frame");
   app.add_option("-o,--out", out, "PNG file (one frame) or folder (OUT/<frame id>.png)")->required();
   app.add_option("--format", format_name, "Frame format: " + data::frame_format_choices());
   app.add_option("--range", view.range_m, "Half-width of the view, m (default 40)");
@@ -105,7 +106,7 @@ int main(int argc, char** argv) {
       }
       std::vector<data::GtBox> gt_boxes;
       if (gt == "auto") {
-        if (auto p = preprocess::gt_boxes_path(ref)) gt_boxes = data::read_boxes_json(*p);
+        if (const auto source = data::find_gt_boxes(ref)) gt_boxes = data::read_gt_boxes(*source);
       } else if (gt != "none") {
         gt_boxes = data::read_boxes_json(gt);
       }

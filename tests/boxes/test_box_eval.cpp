@@ -82,24 +82,6 @@ TEST(BoxEval, MediansOverObjects) {
   EXPECT_EQ(s.at("truck").objects, 1u);
 }
 
-TEST(BoxEval, FindsGtBoxFiles) {
-  psa::test::TempDir d;
-  const fs::path velo = d / "sequences/00/velodyne";
-  fs::create_directories(velo);
-  fs::create_directories(d / "sequences/00/boxes");
-  psa::test::write_bytes(velo / "000003.bin", "");
-  psa::data::FrameRef ref;
-  ref.points = velo / "000003.bin";
-  EXPECT_FALSE(gt_boxes_path(ref).has_value());
-  psa::test::write_bytes(d / "sequences/00/boxes/000003.json", "{\"boxes\": []}");
-  EXPECT_EQ(gt_boxes_path(ref), d / "sequences/00/boxes/000003.json");
-  ref.points = d / "scan_7.pcd.bin";
-  psa::test::write_bytes(d / "scan_7.boxes.json", "{\"boxes\": []}");
-  EXPECT_EQ(gt_boxes_path(ref), d / "scan_7.boxes.json");
-  ref.points = d / "other.bin";
-  EXPECT_FALSE(gt_boxes_path(ref).has_value());
-}
-
 TEST(BoxEval, OracleGivesEachMatchedClusterItsGtBoxAndRejectsTheRest) {
   psa::PointCloud cloud;
   std::vector<std::int32_t> labels;

@@ -93,3 +93,30 @@ TEST(PsaView, Errors) {
   EXPECT_NE(r.err.find("nowhere"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(d.dir / "x.png"));
 }
+
+// The KITTI object layout: label_2 boxes (through calib) drawn over the real frame, white, where the pedestrian is.
+TEST(PsaView, DrawsKittiLabelBoxesOfTheRealFrame) {
+  PSA_REQUIRE_REAL_FRAME(velodyne, "kitti_object/training/velodyne/000000.bin");
+  const fs::path training = velodyne.parent_path().parent_path();
+  psa::test::TempDir dir;
+  // 24 m wide at 40 px/m around (8, 0): the pedestrian's box (centre about (8.7, -1.8) in the LiDAR frame).
+  const std::string args = " -q --frame 000000 --range 12 --resolution 40 --centre 8,0 --point-radius 0 --out ";
+  auto r = run_command(tool("psa-view") + " " + training.string() + args + (dir / "gt.png").string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = run_command(tool("psa-view") + " " + training.string() + args + (dir / "none.png").string() + " --gt none");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const cv::Mat gt = decode(dir / "gt.png"), none = decode(dir / "none.png");
+  ASSERT_FALSE(gt.empty());
+  // White (anti-aliased) outline pixels that the image without GT lacks, all near the pedestrian: +x is up, +y left.
+  const auto is_white = [](const cv::Vec3b& p) { return p[0] > 200 && p[1] > 200 && p[2] > 200; };
+  std::size_t added = 0, far = 0;
+  for (int y = 60; y < gt.rows; ++y)  // below the caption
+    for (int x = 0; x < gt.cols; ++x)
+      if (is_white(gt.at<cv::Vec3b>(y, x)) && !is_white(none.at<cv::Vec3b>(y, x))) {
+        ++added;
+        const double ahead = 8 + (gt.rows / 2.0 - y) / 40.0, left = (gt.cols / 2.0 - x) / 40.0;
+        if (std::hypot(ahead - 8.7, left + 1.8) > 1.5) ++far;
+      }
+  EXPECT_GT(added, 50u);
+  EXPECT_EQ(far, 0u);
+}

@@ -130,23 +130,4 @@ std::vector<cache::BoxRecord> oracle_gt_records(const PointCloud& cloud, std::sp
   return out;
 }
 
-std::optional<fs::path> gt_boxes_path(const data::FrameRef& frame) {
-  const fs::path& p = frame.points;
-  if (p.parent_path().filename() == "velodyne") {
-    fs::path candidate = p.parent_path().parent_path() / "boxes" / p.filename().replace_extension(".json");
-    if (fs::exists(candidate)) return candidate;
-  }
-  std::string name = p.filename().string();
-  for (const char* ext : {".pcd.bin", ".bin", ".npy", ".pcd", ".ply"}) {
-    const std::string e = ext;
-    if (name.size() > e.size() && name.compare(name.size() - e.size(), e.size(), e) == 0) {
-      name.resize(name.size() - e.size());
-      break;
-    }
-  }
-  fs::path candidate = p.parent_path() / (name + ".boxes.json");
-  if (fs::exists(candidate)) return candidate;
-  return std::nullopt;
-}
-
 }  // namespace psa::preprocess

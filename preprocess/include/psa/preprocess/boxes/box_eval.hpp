@@ -70,8 +70,5 @@ std::vector<cache::BoxRecord> oracle_gt_records(const PointCloud& cloud, std::sp
                                                 std::span<const cache::BoxRecord> boxes, std::span<const data::GtBox> gt,
                                                 const OracleParams& params = {});
 
-// The GT boxes file of a frame, if there is one: <root>/sequences/XX/boxes/NNNNNN.json beside velodyne/
-// (psa-synth) or <name>.boxes.json beside the point file (../shared/data/real).
-std::optional<std::filesystem::path> gt_boxes_path(const data::FrameRef& frame);
 
 }  // namespace psa::preprocess
