@@ -123,3 +123,14 @@ TEST(BoxEval, OracleGivesEachMatchedClusterItsGtBoxAndRejectsTheRest) {
   labels.pop_back();
   EXPECT_THROW(oracle_gt_records(cloud, labels, boxes, gt), psa::Error);
 }
+
+TEST(YawError, WrapsModuloHalfAndQuarterTurns) {
+  const double d = std::numbers::pi / 180;
+  EXPECT_NEAR(yaw_error_mod180_deg(10 * d, 190 * d), 0, 1e-9);
+  EXPECT_NEAR(yaw_error_mod180_deg(5 * d, 175 * d), 10, 1e-9);
+  EXPECT_NEAR(yaw_error_mod180_deg(-80 * d, 80 * d), 20, 1e-9);
+  EXPECT_NEAR(yaw_error_mod180_deg(0, 90 * d), 90, 1e-9);
+  EXPECT_NEAR(yaw_error_mod90_deg(0, 90 * d), 0, 1e-9);
+  EXPECT_NEAR(yaw_error_mod90_deg(3 * d, 87 * d), 6, 1e-9);
+  EXPECT_NEAR(yaw_error_mod90_deg(0, 45 * d), 45, 1e-9);
+}

@@ -5,7 +5,7 @@
 #include <numbers>
 #include <unordered_map>
 
-#include "psa/preprocess/boxes/bev_iou.hpp"
+#include "psa/common/box_overlap.hpp"
 
 namespace psa::preprocess {
 namespace fs = std::filesystem;

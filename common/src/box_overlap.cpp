@@ -1,9 +1,9 @@
-#include "psa/preprocess/boxes/bev_iou.hpp"
+#include "psa/common/box_overlap.hpp"
 
 #include <algorithm>
 #include <vector>
 
-namespace psa::preprocess {
+namespace psa {
 namespace {
 
 struct P2 {
@@ -64,4 +64,16 @@ double bev_iou(const Box3D& a, const Box3D& b) {
   return uni > 0 ? std::clamp(inter / uni, 0.0, 1.0) : 0.0;
 }
 
-}  // namespace psa::preprocess
+double vertical_overlap(const Box3D& a, const Box3D& b) {
+  const double top = std::min(a.cz + 0.5 * a.h, b.cz + 0.5 * b.h), bottom = std::max(a.cz - 0.5 * a.h, b.cz - 0.5 * b.h);
+  return std::max(0.0, top - bottom);
+}
+
+double box_iou_3d(const Box3D& a, const Box3D& b) {
+  const double height = vertical_overlap(a, b);
+  const double inter = height > 0 ? bev_intersection_area(a, b) * height : 0.0;
+  const double uni = std::max(0.0, a.volume()) + std::max(0.0, b.volume()) - inter;
+  return uni > 0 ? std::clamp(inter / uni, 0.0, 1.0) : 0.0;
+}
+
+}  // namespace psa
