@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "expect_error.hpp"
 #include "psa/common/error.hpp"
 #include "psa/common/point_cloud.hpp"
 
@@ -27,19 +28,6 @@ inline std::string float_bytes(const std::vector<float>& v) {
   std::string s(v.size() * sizeof(float), '\0');
   if (!v.empty()) std::memcpy(s.data(), v.data(), s.size());
   return s;
-}
-
-// Runs `body`, expects a psa::Error whose what() contains every one of `parts`; returns the message.
-inline std::string expect_psa_error(const std::function<void()>& body, const std::vector<std::string>& parts) {
-  try {
-    body();
-  } catch (const Error& e) {
-    const std::string what = e.what();
-    for (const std::string& p : parts) EXPECT_NE(what.find(p), std::string::npos) << "'" << p << "' not in: " << what;
-    return what;
-  }
-  ADD_FAILURE() << "expected a psa::Error";
-  return {};
 }
 
 inline void expect_same_points(const PointCloud& a, const PointCloud& b) {

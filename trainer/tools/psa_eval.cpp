@@ -1,5 +1,6 @@
 // psa-eval: per-point semantic predictions of a fine-tuned model (psa-finetune's model.pt), mIoU and per-class
-// IoU, the confusion matrix as text and JSON, and SemanticKITTI .label prediction files (docs/finetune.md).
+// IoU, the confusion matrix as text and JSON, and SemanticKITTI .label prediction files (docs/finetune.md); with
+// --task detection, KITTI AP (R40 and R11) of label_2 prediction files against GT label_2 files (docs/detection.md).
 #include <ATen/Context.h>
 #include <torch/nn/module.h>
 
@@ -17,6 +18,7 @@
 #include "psa/common/progress.hpp"
 #include "psa/data/dataset.hpp"
 #include "psa/data/learning_map.hpp"
+#include "psa/trainer/det/kitti_ap.hpp"
 #include "psa/trainer/runtime.hpp"
 #include "psa/trainer/seg/confusion_matrix.hpp"
 #include "psa/trainer/seg/label_split.hpp"
@@ -43,17 +45,24 @@ fs::path prediction_path(const fs::path& out, const std::string& frame_id) {
 int main(int argc, char** argv) {
   CLI::App app{"Evaluate a fine-tuned segmentation model: mIoU, per-class IoU, confusion matrix, .label predictions.", "psa-eval"};
   psa::cli::CommonOptions common;
-  std::string model_file, dataset, split = "val", out, device_name = "cpu";
+  std::string task = "segmentation", model_file, dataset, split = "val", out, device_name = "cpu", gt, pred, frames_file;
+  std::vector<std::string> classes;
   std::vector<int> sequences;
   double voxel_size = 0;
   int threads = 0, max_frames = 0;
   bool no_labels_out = false;
-  app.add_option("--model", model_file, "Segmentation model written by psa-finetune (RUN_DIR/model.pt)")->required();
-  app.add_option("--dataset", dataset, "Labelled dataset (docs/datasets.md)")->required();
+  app.add_option("--task", task, "segmentation (a model on a dataset) or detection (label_2 predictions against GT)")
+      ->check(CLI::IsMember({"segmentation", "detection"}));
+  app.add_option("--model", model_file, "Segmentation model written by psa-finetune (RUN_DIR/model.pt)");
+  app.add_option("--dataset", dataset, "Labelled dataset (docs/datasets.md)");
+  app.add_option("--gt", gt, "Detection: GT label_2 folder (or the KITTI split folder holding label_2/)");
+  app.add_option("--pred", pred, "Detection: prediction label_2 folder (16 fields: with scores)");
+  app.add_option("--frames", frames_file, "Detection: ImageSets file of the frames to score (default: every GT file)");
+  app.add_option("--classes", classes, "Detection: classes to score (default Car Pedestrian Cyclist)")->delimiter(',');
   app.add_option("--split", split, "val (SemanticKITTI sequence 08), train (00-07, 09, 10) or all")
       ->check(CLI::IsMember({"val", "train", "all"}));
   app.add_option("--sequences", sequences, "Evaluate exactly these sequence numbers (overrides --split)");
-  app.add_option("--out", out, "Output folder: metrics.json, confusion.txt, sequences/XX/predictions/*.label")->required();
+  app.add_option("--out", out, "Output folder: metrics.json, confusion.txt (ap.txt), sequences/XX/predictions/*.label")->required();
   app.add_option("--voxel-size", voxel_size, "Voxel edge in metres (0 = 0.1, the fine-tuning default)");
   app.add_option("--max-frames", max_frames, "Evaluate at most this many frames (0 = all)");
   app.add_flag("--no-label-files", no_labels_out, "Skip writing the .label prediction files");
@@ -62,6 +71,14 @@ int main(int argc, char** argv) {
   psa::cli::add_common_options(app, common, /*with_config=*/false, /*with_jobs=*/false);
 
   return psa::cli::run(app, argc, argv, common, [&] {
+    if (task == "detection") {
+      if (gt.empty() || pred.empty()) throw psa::UsageError("--task detection needs --gt (label_2 folder) and --pred (prediction label_2 folder)");
+      psa::trainer::det::KittiEvalParams params;
+      if (!classes.empty()) params.classes = classes;
+      std::fputs(psa::trainer::det::evaluate_kitti_folders(gt, pred, frames_file, params, out).c_str(), stdout);
+      return 0;
+    }
+    if (model_file.empty() || dataset.empty()) throw psa::UsageError("--model and --dataset are required (or --task detection)");
     psa::trainer::keep_freed_memory_for_reuse();
     if (voxel_size < 0) throw psa::UsageError("--voxel-size must be >= 0, got " + std::to_string(voxel_size));
     if (max_frames < 0) throw psa::UsageError("--max-frames must be >= 0, got " + std::to_string(max_frames));
