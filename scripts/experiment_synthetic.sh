@@ -9,7 +9,8 @@
 #   --out DIR   work folder (default: datasets/experiment-synthetic[-quick] under the project root, git-ignored)
 #   --bin DIR   folder of the built tools (default: build/bin)
 # Environment (defaults in brackets; docs/experiments.md has the sizes and the measured wall times):
-#   METHODS       pretraining rows [sc psa-sc dc psa-dc psa-sc-nolpa psa-sc-nobox psa-sc-oracle]
+#   METHODS       pretraining rows [sc psa-sc dc psa-dc psa-sc-nolpa psa-sc-nobox psa-sc-oracle]; also sc-fresh and
+#                 psa-sc-fresh (a 256-key queue, see pt_extra)
 #   PT_SEEDS      pretraining seeds of sc psa-sc dc psa-dc [0 1]; ABL_PT_SEEDS for the ablation rows [0]
 #   PT_STEPS      pretraining steps per run [300]
 #   RAND_SEEDS    initialisation seeds of the random-init probe rows [0 1 2]
@@ -181,13 +182,17 @@ pt_config() {
     psa-sc-nolpa) echo "--config $cfg/psa-sc.yaml --config $cfg/ablations/no-lpa.yaml" ;;
     psa-sc-nobox) echo "--config $cfg/psa-sc.yaml --config $cfg/ablations/no-box-reg.yaml" ;;
     psa-sc-oracle) echo "--config $cfg/psa-sc.yaml" ;;
+    sc-fresh) echo "--config $cfg/sc.yaml" ;;
+    psa-sc-fresh) echo "--config $cfg/psa-sc.yaml" ;;
     *) echo "experiment_synthetic.sh: unknown method '$1'" >&2; return 1 ;;
   esac
 }
 # Scene pooling gives one key per scene (4 per step): the paper's 8152-key queue would never fill in a run of a few
 # hundred steps, and any queue longer than the 200-frame pretraining set holds the query's own frame again (an
 # earlier epoch's view of it) as a false negative. 128 keys are full after 32 steps and span 128 frames.
-pt_extra() { case "$1" in dc|psa-dc) echo "model.queue_size=128" ;; esac; }
+# The -fresh rows hold only the keys of the last ~1.5 steps (about 170 cluster keys a step): every negative then comes
+# from nearly the current key encoder (the frozen stage showed that older keys are easy to tell apart).
+pt_extra() { case "$1" in dc|psa-dc) echo "model.queue_size=128" ;; sc-fresh|psa-sc-fresh) echo "model.queue_size=256" ;; esac; }
 pt_boxes() { [ "$1" = psa-sc-oracle ] && echo "$out/boxes_oracle" || echo "$out/boxes"; }
 seeds_of() { case "$1" in sc|dc|psa-sc|psa-dc) echo "$pt_seeds" ;; *) echo "$abl_pt_seeds" ;; esac; }
 sets() { local s; for s in $1; do printf -- '--set %s ' "$s"; done; }

@@ -114,8 +114,9 @@ def mean_of(rows, key):
 
 
 def main(out):
-    order = ["supervised", "random", "scratch", "sc", "psa-sc", "dc", "psa-dc", "psa-sc-nolpa", "psa-sc-nobox", "psa-sc-oracle"]
-    baseline = {"psa-sc": "sc", "psa-dc": "dc", "psa-sc-nolpa": "sc", "psa-sc-nobox": "sc", "psa-sc-oracle": "psa-sc"}
+    order = ["supervised", "random", "scratch", "sc", "psa-sc", "dc", "psa-dc", "psa-sc-nolpa", "psa-sc-nobox", "psa-sc-oracle", "sc-fresh", "psa-sc-fresh"]
+    baseline = {"psa-sc": "sc", "psa-dc": "dc", "psa-sc-nolpa": "sc", "psa-sc-nobox": "sc", "psa-sc-oracle": "psa-sc", "sc-fresh": "sc",
+                "psa-sc-fresh": "psa-sc"}
     rank = {m: i for i, m in enumerate(order)}
 
     print("## Sanity rung: scratch on every label\n")

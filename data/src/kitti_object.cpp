@@ -266,9 +266,7 @@ std::array<Eigen::Vector3d, 8> kitti_object_corners(const KittiObject& o) {
   return out;
 }
 
-std::optional<std::array<double, 4>> project_to_image_box(const KittiObject& object, const KittiCalib& calib, double width, double height,
-                                                          double near) {
-  if (!(width > 0) || !(height > 0)) throw UsageError("image size must be positive, got " + std::to_string(width) + " x " + std::to_string(height));
+std::optional<std::array<double, 4>> project_to_image_extent(const KittiObject& object, const KittiCalib& calib, double near) {
   const auto corners = kitti_object_corners(object);
   // The box's part in front of the near plane: its corners there plus where its 12 edges cross the plane.
   std::vector<Eigen::Vector3d> kept;
@@ -290,13 +288,22 @@ std::optional<std::array<double, 4>> project_to_image_box(const KittiObject& obj
     bottom = std::max(bottom, uv->y());
   }
   if (!(left <= right)) return std::nullopt;
+  return std::array<double, 4>{left, top, right, bottom};
+}
+
+std::optional<std::array<double, 4>> project_to_image_box(const KittiObject& object, const KittiCalib& calib, double width, double height,
+                                                          double near) {
+  if (!(width > 0) || !(height > 0)) throw UsageError("image size must be positive, got " + std::to_string(width) + " x " + std::to_string(height));
+  auto box = project_to_image_extent(object, calib, near);
+  if (!box) return std::nullopt;
   // Pixel centres run 0..width-1, as the devkit's and OpenPCDet's clipping.
+  auto& [left, top, right, bottom] = *box;
   left = std::clamp(left, 0.0, width - 1);
   right = std::clamp(right, 0.0, width - 1);
   top = std::clamp(top, 0.0, height - 1);
   bottom = std::clamp(bottom, 0.0, height - 1);
   if (!(right > left) || !(bottom > top)) return std::nullopt;
-  return std::array<double, 4>{left, top, right, bottom};
+  return box;
 }
 
 }  // namespace psa::data

@@ -14,6 +14,7 @@
 #include "psa/common/cli.hpp"
 #include "psa/common/error.hpp"
 #include "psa/data/kitti.hpp"
+#include "psa/data/kitti_object.hpp"
 
 namespace psa::synth {
 namespace fs = std::filesystem;
@@ -28,6 +29,10 @@ std::string frame_name(int frame) {
   char buf[16];
   std::snprintf(buf, sizeof buf, "%06d", frame);
   return buf;
+}
+
+std::string kitti_frame_id(int sequence, int frame, int frames_per_sequence) {
+  return frame_name(sequence * frames_per_sequence + frame);
 }
 
 namespace {
@@ -120,10 +125,14 @@ DatasetSummary write_dataset(const DatasetOptions& o, const std::function<void()
     scenes.push_back(generate_scene(o.scene, sensor, o.frames, rng));
     const fs::path dir = o.out / "sequences" / sequence_name(seq);
     for (const char* sub : {"velodyne", "labels", "boxes"}) make_dir(dir / sub);
+    if (o.kitti)
+      for (const char* sub : {"velodyne", "label_2", "calib"}) make_dir(o.out / "kitti" / "training" / sub);
     write_file_atomic(dir / "meta.json", meta_json(o, sensor, seq, scene_seed, scenes.back()).dump(1) + "\n");
     write_file_atomic(dir / "poses.txt", poses_text(scenes.back(), sensor, o.frames));
   }
 
+  const data::KittiCalib calib = virtual_kitti_calib();
+  if (o.kitti) o.kitti_params.validate();
   const std::size_t total = static_cast<std::size_t>(o.sequences) * static_cast<std::size_t>(o.frames);
   std::atomic<std::size_t> next{0}, points{0}, boxes{0}, written{0};
   std::atomic<bool> failed{false};
@@ -146,6 +155,14 @@ DatasetSummary write_dataset(const DatasetOptions& o, const std::function<void()
         data::write_boxes_json(dir / "boxes" / (frame_name(f) + ".json"), frame.boxes,
                                {{"frame", frame_id}, {"sensor", sensor.short_name}});
         data::write_kitti_bin(dir / "velodyne" / (frame_name(f) + ".bin"), frame.cloud);
+        if (o.kitti) {
+          // Label and calib first, the scan last: a velodyne file present means the KITTI frame is complete.
+          const fs::path kitti = o.out / "kitti" / "training";
+          const std::string id = kitti_frame_id(seq, f, o.frames);
+          data::write_kitti_label(kitti / "label_2" / (id + ".txt"), kitti_objects_for_frame(frame.cloud, frame.labels, frame.boxes, calib, o.kitti_params));
+          write_file_atomic(kitti / "calib" / (id + ".txt"), data::kitti_calib_to_text(calib));
+          data::write_kitti_bin(kitti / "velodyne" / (id + ".bin"), frame.cloud);
+        }
         points += frame.cloud.size();
         boxes += frame.boxes.size();
         ++written;
@@ -170,6 +187,19 @@ DatasetSummary write_dataset(const DatasetOptions& o, const std::function<void()
     for (auto& t : pool) t.join();
   }
   if (first_error) std::rethrow_exception(first_error);
+  if (o.kitti) {
+    std::string mapping, ids;
+    for (int s = 0; s < o.sequences; ++s)
+      for (int f = 0; f < o.frames; ++f) {
+        const int seq = o.first_sequence + s;
+        const std::string id = kitti_frame_id(seq, f, o.frames);
+        mapping += id + " " + sequence_name(seq) + "/" + frame_name(f) + "\n";
+        ids += id + "\n";
+      }
+    write_file_atomic(o.out / "kitti" / "training" / "frames.txt", mapping);
+    make_dir(o.out / "kitti" / "ImageSets");
+    write_file_atomic(o.out / "kitti" / "ImageSets" / "train.txt", ids);
+  }
   return {written.load(), points.load(), boxes.load()};
 }
 

@@ -2,6 +2,6 @@
 psa_add_torch_test(test_det SOURCES test_kitti_ap.cpp LIBS psa_trainer)
 # psa-eval --task detection end to end.
 psa_add_torch_test(test_det_cli SOURCES test_det_cli.cpp LIBS psa_trainer)
-if(TARGET psa-eval)
-  add_dependencies(test_det_cli psa-eval)
+if(TARGET psa-eval AND TARGET psa-synth)
+  add_dependencies(test_det_cli psa-eval psa-synth)
 endif()

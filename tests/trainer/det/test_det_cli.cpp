@@ -112,4 +112,47 @@ TEST(DetectionEvalCli, RealFramesWithOneObjectPerClass) {
   EXPECT_NE(r.out.find("Truck AP@0.70, 0.70, 0.70 (valid GT easy/moderate/hard: 0/1/1)"), std::string::npos) << r.out;
 }
 
+// psa-synth --kitti, then its own GT (distinct scores) scored by psa-eval: every placed threshold has precision 1,
+// and the AP is what the count-based thresholds allow for that many valid objects. 30 scenes x 4 frames hold at
+// least 41 valid objects of each class and difficulty (seed 11), so every such entry is 100.
+TEST(DetectionEvalCli, SyntheticKittiLayoutScoresItsOwnGt) {
+  psa::test::TempDir tmp;
+  auto r = run_command(tool("psa-synth") + " -q --kitti --sequences 30 --frames 4 --seed 11 --out " + (tmp / "synth").string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const fs::path training = tmp / "synth" / "kitti" / "training";
+  int k = 0;
+  for (const auto& entry : fs::directory_iterator(training / "label_2")) {
+    std::vector<psa::data::KittiObject> scored;
+    for (auto o : psa::data::read_kitti_label(entry.path()))
+      if (o.type != "DontCare") {
+        o.score = 1.0 - 0.001 * k++;
+        scored.push_back(o);
+      }
+    psa::data::write_kitti_label(tmp / "pred" / entry.path().filename(), scored);
+  }
+  r = run_command(tool("psa-eval") + " -q --task detection --gt " + training.string() + " --frames " +
+                  (tmp / "synth" / "kitti" / "ImageSets" / "train.txt").string() + " --pred " + (tmp / "pred").string() + " --out " +
+                  (tmp / "out").string());
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto metrics = nlohmann::json::parse(psa::read_file(tmp / "out" / "metrics.json"));
+  EXPECT_EQ(metrics["frames"], 120);
+  int checked = 0, full = 0;
+  for (const auto& e : metrics["entries"]) {
+    const auto valid = e["valid_gt"].get<std::int64_t>();
+    if (valid == 0) continue;
+    const std::int64_t placed = std::min<std::int64_t>(valid, 41);
+    EXPECT_EQ(e["thresholds"].get<std::int64_t>(), placed) << e["class"] << " " << e["metric"] << " " << e["difficulty"];
+    EXPECT_NEAR(e["ap_r40"].get<double>(), 100.0 * static_cast<double>(placed - 1) / 40.0, 1e-9) << e["class"] << " " << e["metric"];
+    for (std::int64_t t = 0; t < placed; ++t) EXPECT_EQ(e["precision"][static_cast<std::size_t>(t)].get<double>(), 1.0);
+    ++checked;
+    if (valid >= 41) {
+      EXPECT_EQ(e["ap_r40"].get<double>(), 100.0);
+      EXPECT_EQ(e["ap_r11"].get<double>(), 100.0);
+      ++full;
+    }
+  }
+  EXPECT_EQ(checked, 3 * 2 * 3 * 3);  // Car, Pedestrian, Cyclist: every metric, difficulty and overlap set
+  EXPECT_EQ(full, checked);
+}
+
 }  // namespace

@@ -77,8 +77,11 @@ Box3D kitti_object_to_box(const KittiObject& object, const KittiCalib& calib);
 // then the four top ones.
 std::array<Eigen::Vector3d, 8> kitti_object_corners(const KittiObject& object);
 
-// Image-2 box of an object: its 3-D box cut at the plane `near` metres in front of the camera, projected, and
-// clipped to a width x height image (KITTI's images are about 1242 x 375; the calib does not say). nullopt when
+// Image-2 extent of an object, unclipped: its 3-D box cut at the plane `near` metres in front of the camera and
+// projected (left, top, right, bottom may lie outside the image); nullopt when nothing lies in front of the camera.
+std::optional<std::array<double, 4>> project_to_image_extent(const KittiObject& object, const KittiCalib& calib, double near = 0.1);
+
+// Image-2 box of an object: project_to_image_extent clipped to a width x height image (KITTI's images are about 1242 x 375; the calib does not say). nullopt when
 // nothing of the box lies in front of the camera or inside the image.
 std::optional<std::array<double, 4>> project_to_image_box(const KittiObject& object, const KittiCalib& calib, double width = 1242,
                                                           double height = 375, double near = 0.1);

@@ -5,6 +5,9 @@
 //   <out>/sequences/XX/boxes/NNNNNN.json     GT boxes of every instance in range (psa/data/boxes_json.hpp)
 //   <out>/sequences/XX/meta.json             generator, sensor, sensor height, seeds, parameters
 //   <out>/sequences/XX/poses.txt             sensor pose per frame (3x4 row-major, scene frame), KITTI style
+// and, with `kitti`, the same frames in the KITTI 3D object layout (kitti_export.hpp):
+//   <out>/kitti/training/{velodyne,label_2,calib}/NNNNNN.*, <out>/kitti/training/frames.txt (NNNNNN XX/NNNNNN),
+//   <out>/kitti/ImageSets/train.txt; NNNNNN = sequence x frames + frame
 // Frames are rendered in parallel; each frame's randomness comes from derive_seed(seed, sequence, frame),
 // so the files are byte-identical for any number of jobs. Within a frame the .label and .json are written
 // before the .bin, each atomically, so a .bin present means the frame is complete.
@@ -13,6 +16,7 @@
 #include <functional>
 #include <string>
 
+#include "psa/synth/kitti_export.hpp"
 #include "psa/synth/ray_caster.hpp"
 #include "psa/synth/scene_generator.hpp"
 
@@ -28,6 +32,8 @@ struct DatasetOptions {
   int jobs = 1;                  // worker threads
   SceneParams scene;             // scene generator knobs
   RenderParams render;           // renderer knobs
+  bool kitti = false;            // also write the KITTI object layout under <out>/kitti
+  KittiExportParams kitti_params;  // its virtual camera's image and the labelling rules
 };
 
 struct DatasetSummary {
@@ -43,5 +49,7 @@ DatasetSummary write_dataset(const DatasetOptions& options, const std::function<
 // "00", "01", ... for sequence folders, "000000" for frames.
 std::string sequence_name(int sequence);
 std::string frame_name(int frame);
+// The KITTI object id of a frame: sequence x frames + frame, six digits.
+std::string kitti_frame_id(int sequence, int frame, int frames_per_sequence);
 
 }  // namespace psa::synth
