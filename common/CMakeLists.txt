@@ -3,6 +3,7 @@ configure_file(include/psa/common/version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/gen
 add_library(psa_common STATIC
   src/atomic_file.cpp
   src/box3d.cpp
+  src/box_nms.cpp
   src/box_overlap.cpp
   src/cli.cpp
   src/config.cpp

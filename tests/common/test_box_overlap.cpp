@@ -1,10 +1,12 @@
-// Overlap of upright boxes: the bird's-eye intersection of rotated footprints, and the 3-D IoU.
+// Overlap of upright boxes: the bird's-eye intersection of rotated footprints, the 3-D IoU, and BEV NMS.
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <numbers>
 
+#include "psa/common/box_nms.hpp"
 #include "psa/common/box_overlap.hpp"
+#include "psa/common/error.hpp"
 
 using psa::bev_intersection_area;
 using psa::bev_iou;
@@ -81,4 +83,24 @@ TEST(BoxIou3d, NeverAboveTheBevIouAndSymmetric) {
     EXPECT_NEAR(box_iou_3d(a, level), bev_iou(a, level), 1e-9);
     EXPECT_LE(ab, bev_iou(a, b) + 1e-12);
   }
+}
+
+TEST(BevNms, KeepsTheBestOfEachOverlappingGroup) {
+  // Two groups: three boxes around (0, 0) (IoU with the best: 1, 1/3 at a half-length shift), one far away.
+  const std::vector<psa::Box3D> boxes = {box(0, 0, 2, 2, 0), box(0, 0, 2, 2, 0.01), box(1, 0, 2, 2, 0), box(10, 0, 2, 2, 0)};
+  const std::vector<double> scores = {0.5, 0.9, 0.8, 0.1};
+  EXPECT_EQ(psa::bev_nms(boxes, scores, 0.5), (std::vector<std::size_t>{1, 2, 3}));  // 0 overlaps 1 fully; 2 only 1/3
+  EXPECT_EQ(psa::bev_nms(boxes, scores, 0.3), (std::vector<std::size_t>{1, 3}));     // now 1/3 is too much
+  EXPECT_EQ(psa::bev_nms(boxes, scores, 1.0), (std::vector<std::size_t>{1, 2, 0, 3}));  // nothing exceeds 1: sorted only
+  EXPECT_EQ(psa::bev_nms(boxes, scores, 0.5, 2), (std::vector<std::size_t>{1, 2}));
+  // A box turned 90 degrees with swapped sides is the same footprint.
+  EXPECT_EQ(psa::bev_nms(std::vector<psa::Box3D>{box(0, 0, 4, 2, 0), box(0, 0, 2, 4, std::numbers::pi / 2)}, std::vector<double>{0.2, 0.3}, 0.9),
+            (std::vector<std::size_t>{1}));
+  // Ties keep the lower index first; empty input; errors.
+  EXPECT_EQ(psa::bev_nms(std::vector<psa::Box3D>{box(0, 0, 2, 2, 0), box(5, 0, 2, 2, 0)}, std::vector<double>{0.5, 0.5}, 0.5),
+            (std::vector<std::size_t>{0, 1}));
+  EXPECT_TRUE(psa::bev_nms({}, {}, 0.5).empty());
+  EXPECT_THROW(psa::bev_nms(boxes, std::vector<double>{1, 2}, 0.5), psa::Error);
+  EXPECT_THROW(psa::bev_nms(boxes, scores, 1.5), psa::UsageError);
+  EXPECT_THROW(psa::bev_nms(boxes, std::vector<double>{0.1, NAN, 0.2, 0.3}, 0.5), psa::Error);
 }
