@@ -1,0 +1,131 @@
+// The detector's BEV pooling (hand values, gradients) and the whole model: shapes, the head prior, which parameters
+// the warm-up trains, and that it learns: 200 steps on one scene make it find the scene's car and pedestrian
+// (measured: the car at (8.00, 2.01), 4.39 x 1.90 m, score 0.83; the pedestrian at (12.00, -2.99), 0.60 x 0.61 m).
+#include <ATen/ATen.h>
+#include <gtest/gtest.h>
+#include <torch/optim/adam.h>
+
+#include <cmath>
+
+#include "psa/common/box_overlap.hpp"
+#include "psa/common/error.hpp"
+#include "psa/trainer/det/detection_model.hpp"
+#include "psa/trainer/voxelize.hpp"
+
+namespace psa::trainer::det {
+namespace {
+
+TEST(BevScatter, MaximumPerCellAndGradient) {
+  BevGrid g;
+  g.x_max = 2, g.y_min = -1, g.y_max = 1, g.cell = 1;  // 2 x 2 cells
+  at::Tensor features = at::tensor({-1.0F, 4.0F, -3.0F, 2.0F, 5.0F, 1.0F, 7.0F, 7.0F}).reshape({4, 2}).requires_grad_(true);
+  const at::Tensor xy = at::tensor({0.5F, -0.5F, 0.7F, -0.2F, 1.5F, 0.5F, 9.0F, 0.0F}).reshape({4, 2});  // last: outside
+  const at::Tensor frame = at::tensor({0, 0, 1, 0}, at::kLong);
+  const at::Tensor bev = scatter_to_bev(features, xy, frame, 2, g);
+  ASSERT_EQ(bev.sizes(), (std::vector<std::int64_t>{2, 2, 2, 2}));
+  // Frame 0, cell (0, 0): max(-1, -3) = -1 and max(4, 2) = 4 (negative values survive); other cells 0.
+  EXPECT_EQ(bev[0][0][0][0].item<float>(), -1.0F);
+  EXPECT_EQ(bev[0][1][0][0].item<float>(), 4.0F);
+  EXPECT_EQ(bev[0][0][1][1].item<float>(), 0.0F);
+  // Frame 1, cell (1, 1): the third voxel.
+  EXPECT_EQ(bev[1][0][1][1].item<float>(), 5.0F);
+  EXPECT_EQ(bev[1][1][1][1].item<float>(), 1.0F);
+  bev.sum().backward();
+  // The gradient reaches each cell's maximum only; the outside voxel gets none.
+  EXPECT_EQ(features.grad()[0][0].item<float>(), 1.0F);
+  EXPECT_EQ(features.grad()[1][0].item<float>(), 0.0F);
+  EXPECT_EQ(features.grad()[0][1].item<float>(), 1.0F);
+  EXPECT_EQ(features.grad()[3][0].item<float>(), 0.0F);
+  EXPECT_THROW(scatter_to_bev(features, xy.slice(0, 0, 3), frame, 2, g), Error);
+  EXPECT_THROW(scatter_to_bev(features, xy, frame, 0, g), UsageError);
+}
+
+// A scene of one car (4 x 1.8 x 1.5 m at (8, 2)) and one pedestrian (0.6 x 0.6 x 1.7 m at (12, -3)): points on the
+// box faces plus a ground plane, with intensities.
+PointCloud scene(std::vector<GtObject>& truth) {
+  PointCloud cloud;
+  const auto add_box = [&](const Box3D& b) {
+    const double c = std::cos(b.yaw), s = std::sin(b.yaw);
+    for (double u = -0.5; u <= 0.5; u += 0.05)
+      for (double h = -0.5; h <= 0.5; h += 0.08)
+        for (int face = 0; face < 4; ++face) {
+          const double lx = face < 2 ? (face == 0 ? 0.5 : -0.5) * b.l : u * b.l, ly = face < 2 ? u * b.w : (face == 2 ? 0.5 : -0.5) * b.w;
+          cloud.push_back(static_cast<float>(b.cx + c * lx - s * ly), static_cast<float>(b.cy + s * lx + c * ly), static_cast<float>(b.cz + h * b.h), 0.6F);
+        }
+  };
+  Box3D car;
+  car.cx = 8, car.cy = 2, car.cz = -0.98, car.l = 4, car.w = 1.8, car.h = 1.5, car.yaw = 0.3;
+  Box3D person;
+  person.cx = 12, person.cy = -3, person.cz = -0.88, person.l = 0.6, person.w = 0.6, person.h = 1.7, person.yaw = 0;
+  add_box(car);
+  add_box(person);
+  for (double x = 0; x < 16; x += 0.25)
+    for (double y = -8; y < 8; y += 0.25) cloud.push_back(static_cast<float>(x), static_cast<float>(y), -1.73F, 0.2F);
+  truth = {{car, 0}, {person, 1}};
+  return cloud;
+}
+
+DetectionModelConfig small_config() {
+  DetectionModelConfig c;
+  c.backbone = MinkUNetConfig::tiny();
+  c.classes = 2;
+  c.bev_channels = 16;
+  c.grid.x_min = 0, c.grid.x_max = 16, c.grid.y_min = -8, c.grid.y_max = 8, c.grid.cell = 0.4;  // 40 x 40
+  return c;
+}
+
+TEST(DetectionModel, ShapesPriorAndHeadParameters) {
+  at::manual_seed(1);
+  DetectionModel model(small_config());
+  std::vector<GtObject> truth;
+  const PointCloud cloud = scene(truth);
+  const Voxelization v = voxelize(cloud, {});
+  const VoxelBatch batch = make_voxel_batch({&v, &v}, at::TensorOptions().dtype(at::kFloat));
+  const DetectionOutput out = model->forward(batch);
+  EXPECT_EQ(out.logits.sizes(), (std::vector<std::int64_t>{2, 2, 40, 40}));
+  EXPECT_EQ(out.regression.sizes(), (std::vector<std::int64_t>{2, kCenterRegression, 40, 40}));
+  // Before training every cell is near the prior (0.1): the bias dominates the small random weights.
+  EXPECT_NEAR(at::sigmoid(out.logits).mean().item<double>(), 0.1, 0.05);
+  // The warm-up parameters exclude the backbone's.
+  const auto head = model->head_parameters();
+  std::size_t all = model->parameters().size(), backbone = model->backbone()->parameters().size();
+  EXPECT_EQ(head.size(), all - backbone);
+  DetectionModelConfig bad = small_config();
+  bad.heatmap_prior = 1;
+  EXPECT_THROW(DetectionModel{bad}, UsageError);
+}
+
+TEST(DetectionModel, LearnsToFindTheObjectsOfOneScene) {
+  at::manual_seed(3);
+  const DetectionModelConfig config = small_config();
+  DetectionModel model(config);
+  std::vector<GtObject> truth;
+  const PointCloud cloud = scene(truth);
+  const Voxelization v = voxelize(cloud, {});
+  const VoxelBatch batch = make_voxel_batch({&v}, at::TensorOptions().dtype(at::kFloat));
+  const CenterTargets t = make_center_targets(truth, config.classes, config.grid);
+  torch::optim::Adam adam(model->parameters(), torch::optim::AdamOptions(3e-3));
+  double first = 0, last = 0;
+  for (int step = 0; step < 200; ++step) {
+    adam.zero_grad();
+    const DetectionOutput out = model->forward(batch);
+    const at::Tensor loss = center_focal_loss(out.logits, t.heatmap.unsqueeze(0)) + center_regression_loss(out.regression[0], t.index, t.regression);
+    loss.backward();
+    adam.step();
+    (step == 0 ? first : last) = loss.item<double>();
+  }
+  EXPECT_LT(last, 0.3 * first) << first << " -> " << last;
+  model->eval();
+  const DetectionOutput out = model->forward(batch);
+  const auto found = decode_centers(out.logits[0], out.regression[0], config.grid, 10, 0.3);
+  ASSERT_GE(found.size(), 2u);
+  for (const GtObject& g : truth) {
+    double best = 0;
+    for (const Detection& d : found)
+      if (d.cls == g.cls) best = std::max(best, bev_iou(d.box, g.box));
+    EXPECT_GT(best, 0.5) << "class " << g.cls;
+  }
+}
+
+}  // namespace
+}  // namespace psa::trainer::det

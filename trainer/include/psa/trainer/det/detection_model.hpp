@@ -1,0 +1,61 @@
+#pragma once
+// The detector: the MinkUNet backbone (randomly initialised or loaded from psa-train's backbone.pt), its per-voxel
+// features pooled into a bird's-eye-view map (each cell takes the element-wise maximum of the voxels above it), a
+// small 2-D convolution trunk, and the CenterPoint-style heads of center_head.hpp (a heat map per class and the
+// 8 regression channels). The head is separate from the backbone so that another head (Part-A2-free) can follow.
+#include <ATen/core/Tensor.h>
+#include <torch/nn/module.h>
+#include <torch/nn/modules/batchnorm.h>
+#include <torch/nn/modules/container/sequential.h>
+#include <torch/nn/modules/conv.h>
+#include <torch/nn/pimpl.h>
+
+#include <cstdint>
+#include <vector>
+
+#include "psa/trainer/det/center_head.hpp"
+#include "psa/trainer/minkunet.hpp"
+#include "psa/trainer/sparse_tensor.hpp"
+
+namespace psa::trainer::det {
+
+// Dense BEV map [frames, C, rows, cols] of per-voxel features [N, C]: voxel i goes to the cell under its metric
+// (x, y) = xy[i] in frame frame_of[i]; a cell holds the element-wise maximum of its voxels, 0 where it has none.
+// Voxels outside the grid are left out. Differentiable in `features` (the gradient goes to each cell's maximum).
+at::Tensor scatter_to_bev(const at::Tensor& features, const at::Tensor& xy, const at::Tensor& frame_of, std::int64_t frames, const BevGrid& grid);
+
+struct DetectionModelConfig {
+  MinkUNetConfig backbone = MinkUNetConfig::cpu();  // the trunk psa-train pretrains
+  int classes = 3;                                  // Car, Pedestrian, Cyclist
+  int bev_channels = 64;                            // width of the 2-D trunk
+  int bev_layers = 2;                               // 3 x 3 conv + BN + ReLU layers of the 2-D trunk
+  double heatmap_prior = 0.1;                       // initial centre probability: bias -log((1 - p) / p) (CenterNet)
+  BevGrid grid;                                     // the BEV map's range and cell
+
+  void validate() const;  // psa::UsageError naming the field
+};
+
+struct DetectionOutput {
+  at::Tensor logits;      // [frames, classes, rows, cols]
+  at::Tensor regression;  // [frames, kCenterRegression, rows, cols]
+};
+
+class DetectionModelImpl : public torch::nn::Module {
+ public:
+  explicit DetectionModelImpl(DetectionModelConfig config = {});
+  // `batch` from make_voxel_batch: its features' first two columns are each voxel's metric x, y.
+  DetectionOutput forward(const VoxelBatch& batch);
+  MinkUNet& backbone() { return backbone_; }
+  // The parameters of the BEV trunk and heads (everything but the backbone): the warm-up phase trains these only.
+  std::vector<at::Tensor> head_parameters() const;
+  const DetectionModelConfig& config() const { return config_; }
+
+ private:
+  DetectionModelConfig config_;
+  MinkUNet backbone_{nullptr};
+  torch::nn::Sequential trunk_{nullptr};
+  torch::nn::Conv2d heatmap_{nullptr}, regression_{nullptr};
+};
+TORCH_MODULE(DetectionModel);
+
+}  // namespace psa::trainer::det

@@ -1,0 +1,84 @@
+#include "psa/trainer/det/detection_model.hpp"
+
+#include <ATen/ATen.h>
+#include <torch/nn/init.h>
+#include <torch/nn/modules/activation.h>
+
+#include <cmath>
+#include <string>
+
+#include "psa/common/error.hpp"
+
+namespace psa::trainer::det {
+
+at::Tensor scatter_to_bev(const at::Tensor& features, const at::Tensor& xy, const at::Tensor& frame_of, std::int64_t frames, const BevGrid& grid) {
+  grid.validate();
+  if (!features.defined() || features.dim() != 2) throw Error("BEV scatter features must be [N, C]");
+  const std::int64_t n = features.size(0), channels = features.size(1);
+  if (!xy.defined() || xy.dim() != 2 || xy.size(0) != n || xy.size(1) != 2)
+    throw Error("BEV scatter xy must be [" + std::to_string(n) + ", 2], got " + (xy.defined() ? c10::str(xy.sizes()) : std::string("undefined")));
+  if (!frame_of.defined() || frame_of.dim() != 1 || frame_of.size(0) != n)
+    throw Error("BEV scatter frame_of must have " + std::to_string(n) + " entries");
+  if (frames < 1) throw UsageError("BEV scatter needs at least one frame, got " + std::to_string(frames));
+  const std::int64_t rows = grid.rows(), cols = grid.cols();
+  const at::Tensor row = at::floor((xy.select(1, 0).detach().to(at::kDouble) - grid.x_min) / grid.cell).to(at::kLong);
+  const at::Tensor col = at::floor((xy.select(1, 1).detach().to(at::kDouble) - grid.y_min) / grid.cell).to(at::kLong);
+  const at::Tensor frame = frame_of.to(row.device());
+  const at::Tensor inside = row.ge(0).logical_and(row.lt(rows)).logical_and(col.ge(0)).logical_and(col.lt(cols))
+                                .logical_and(frame.ge(0)).logical_and(frame.lt(frames));
+  const at::Tensor kept = at::nonzero(inside).squeeze(1);
+  const at::Tensor cell = (frame.index_select(0, kept) * rows + row.index_select(0, kept)) * cols + col.index_select(0, kept);
+  at::Tensor map = at::zeros({frames * rows * cols, channels}, features.options());
+  // amax without the initial zeros, so negative features survive; empty cells stay 0.
+  map = map.index_reduce(0, cell.to(features.device()), features.index_select(0, kept.to(features.device())), "amax", /*include_self=*/false);
+  return map.reshape({frames, rows, cols, channels}).permute({0, 3, 1, 2}).contiguous();
+}
+
+void DetectionModelConfig::validate() const {
+  if (classes < 1) throw UsageError("detection model classes must be >= 1, got " + std::to_string(classes));
+  if (bev_channels < 1) throw UsageError("detection model bev_channels must be >= 1, got " + std::to_string(bev_channels));
+  if (bev_layers < 0) throw UsageError("detection model bev_layers must be >= 0, got " + std::to_string(bev_layers));
+  if (!(heatmap_prior > 0 && heatmap_prior < 1)) throw UsageError("detection model heatmap_prior must lie in (0, 1), got " + std::to_string(heatmap_prior));
+  grid.validate();
+}
+
+DetectionModelImpl::DetectionModelImpl(DetectionModelConfig config) : config_(std::move(config)) {
+  config_.validate();
+  backbone_ = register_module("backbone", MinkUNet(config_.backbone));
+  trunk_ = register_module("trunk", torch::nn::Sequential());
+  std::int64_t in = backbone_->output_channels();
+  for (int k = 0; k < config_.bev_layers; ++k) {
+    trunk_->push_back(torch::nn::Conv2d(torch::nn::Conv2dOptions(in, config_.bev_channels, 3).padding(1).bias(false)));
+    trunk_->push_back(torch::nn::BatchNorm2d(config_.bev_channels));
+    trunk_->push_back(torch::nn::ReLU());
+    in = config_.bev_channels;
+  }
+  heatmap_ = register_module("heatmap", torch::nn::Conv2d(torch::nn::Conv2dOptions(in, config_.classes, 1)));
+  regression_ = register_module("regression", torch::nn::Conv2d(torch::nn::Conv2dOptions(in, kCenterRegression, 1)));
+  // Start every cell at the prior centre probability, so the focal loss does not begin with a flood of background.
+  at::NoGradGuard no_grad;
+  heatmap_->bias.fill_(-std::log((1.0 - config_.heatmap_prior) / config_.heatmap_prior));
+}
+
+DetectionOutput DetectionModelImpl::forward(const VoxelBatch& batch) {
+  const at::Tensor voxel_features = backbone_->forward(batch.tensor).features();
+  const at::Tensor& input = batch.tensor.features();
+  const std::int64_t frames = static_cast<std::int64_t>(batch.row_offsets.size()) - 1;
+  std::vector<std::int64_t> frame_of(static_cast<std::size_t>(input.size(0)));
+  for (std::int64_t b = 0; b < frames; ++b)
+    for (std::int64_t r = batch.row_offsets[static_cast<std::size_t>(b)]; r < batch.row_offsets[static_cast<std::size_t>(b + 1)]; ++r)
+      frame_of[static_cast<std::size_t>(r)] = b;
+  const at::Tensor frame_tensor = at::from_blob(frame_of.data(), {static_cast<std::int64_t>(frame_of.size())}, at::kLong).clone().to(input.device());
+  const at::Tensor bev = scatter_to_bev(voxel_features, input.slice(1, 0, 2), frame_tensor, frames, config_.grid);
+  const at::Tensor trunk = trunk_->is_empty() ? bev : trunk_->forward(bev);
+  return {heatmap_->forward(trunk), regression_->forward(trunk)};
+}
+
+std::vector<at::Tensor> DetectionModelImpl::head_parameters() const {
+  std::vector<at::Tensor> out = trunk_->parameters();
+  for (const at::Tensor& p : heatmap_->parameters()) out.push_back(p);
+  for (const at::Tensor& p : regression_->parameters()) out.push_back(p);
+  return out;
+}
+
+}  // namespace psa::trainer::det
