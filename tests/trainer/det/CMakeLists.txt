@@ -5,3 +5,8 @@ psa_add_torch_test(test_det_cli SOURCES test_det_cli.cpp LIBS psa_trainer)
 if(TARGET psa-eval AND TARGET psa-synth)
   add_dependencies(test_det_cli psa-eval psa-synth)
 endif()
+# psa-detect end to end.
+psa_add_torch_test(test_detect_cli SOURCES test_detect_cli.cpp LIBS psa_trainer)
+if(TARGET psa-detect AND TARGET psa-eval AND TARGET psa-synth)
+  add_dependencies(test_detect_cli psa-detect psa-eval psa-synth)
+endif()

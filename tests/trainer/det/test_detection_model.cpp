@@ -68,7 +68,7 @@ PointCloud scene(std::vector<GtObject>& truth) {
 DetectionModelConfig small_config() {
   DetectionModelConfig c;
   c.backbone = MinkUNetConfig::tiny();
-  c.classes = 2;
+  c.classes = {"Car", "Pedestrian"};
   c.bev_channels = 16;
   c.grid.x_min = 0, c.grid.x_max = 16, c.grid.y_min = -8, c.grid.y_max = 8, c.grid.cell = 0.4;  // 40 x 40
   return c;
@@ -93,6 +93,9 @@ TEST(DetectionModel, ShapesPriorAndHeadParameters) {
   DetectionModelConfig bad = small_config();
   bad.heatmap_prior = 1;
   EXPECT_THROW(DetectionModel{bad}, UsageError);
+  bad = small_config();
+  bad.classes = {"Car", "A,B"};
+  EXPECT_THROW(DetectionModel{bad}, UsageError);
 }
 
 TEST(DetectionModel, LearnsToFindTheObjectsOfOneScene) {
@@ -103,7 +106,7 @@ TEST(DetectionModel, LearnsToFindTheObjectsOfOneScene) {
   const PointCloud cloud = scene(truth);
   const Voxelization v = voxelize(cloud, {});
   const VoxelBatch batch = make_voxel_batch({&v}, at::TensorOptions().dtype(at::kFloat));
-  const CenterTargets t = make_center_targets(truth, config.classes, config.grid);
+  const CenterTargets t = make_center_targets(truth, config.num_classes(), config.grid);
   torch::optim::Adam adam(model->parameters(), torch::optim::AdamOptions(3e-3));
   double first = 0, last = 0;
   for (int step = 0; step < 200; ++step) {

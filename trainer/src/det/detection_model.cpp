@@ -4,12 +4,36 @@
 #include <torch/nn/init.h>
 #include <torch/nn/modules/activation.h>
 
+#include <c10/util/Exception.h>
+
 #include <cmath>
 #include <string>
 
+#include <torch/serialize/archive.h>
+
+#include "../archive_format.hpp"
 #include "psa/common/error.hpp"
+#include "psa/trainer/checkpoint.hpp"
 
 namespace psa::trainer::det {
+
+namespace {
+
+// libtorch 1.13 prints "index_reduce() is in beta" on first use; the operator is what we need (a differentiable
+// amax), so that one line is dropped and every other warning passes to the previous handler.
+class BetaWarningFilter : public c10::WarningHandler {
+ public:
+  explicit BetaWarningFilter(c10::WarningHandler* next) : next_(next) {}
+  void process(const c10::SourceLocation& where, const std::string& message, bool verbatim) override {
+    if (message.find("index_reduce() is in beta") != std::string::npos) return;
+    if (next_) next_->process(where, message, verbatim);
+  }
+
+ private:
+  c10::WarningHandler* next_;
+};
+
+}  // namespace
 
 at::Tensor scatter_to_bev(const at::Tensor& features, const at::Tensor& xy, const at::Tensor& frame_of, std::int64_t frames, const BevGrid& grid) {
   grid.validate();
@@ -29,13 +53,17 @@ at::Tensor scatter_to_bev(const at::Tensor& features, const at::Tensor& xy, cons
   const at::Tensor kept = at::nonzero(inside).squeeze(1);
   const at::Tensor cell = (frame.index_select(0, kept) * rows + row.index_select(0, kept)) * cols + col.index_select(0, kept);
   at::Tensor map = at::zeros({frames * rows * cols, channels}, features.options());
+  BetaWarningFilter filter(c10::Warning::get_warning_handler());
+  const c10::Warning::WarningHandlerGuard quiet(&filter);
   // amax without the initial zeros, so negative features survive; empty cells stay 0.
   map = map.index_reduce(0, cell.to(features.device()), features.index_select(0, kept.to(features.device())), "amax", /*include_self=*/false);
   return map.reshape({frames, rows, cols, channels}).permute({0, 3, 1, 2}).contiguous();
 }
 
 void DetectionModelConfig::validate() const {
-  if (classes < 1) throw UsageError("detection model classes must be >= 1, got " + std::to_string(classes));
+  if (classes.empty()) throw UsageError("detection model needs at least one class");
+  for (const std::string& c : classes)
+    if (c.empty() || c.find(',') != std::string::npos) throw UsageError("detection class name '" + c + "' must be non-empty without commas");
   if (bev_channels < 1) throw UsageError("detection model bev_channels must be >= 1, got " + std::to_string(bev_channels));
   if (bev_layers < 0) throw UsageError("detection model bev_layers must be >= 0, got " + std::to_string(bev_layers));
   if (!(heatmap_prior > 0 && heatmap_prior < 1)) throw UsageError("detection model heatmap_prior must lie in (0, 1), got " + std::to_string(heatmap_prior));
@@ -53,7 +81,7 @@ DetectionModelImpl::DetectionModelImpl(DetectionModelConfig config) : config_(st
     trunk_->push_back(torch::nn::ReLU());
     in = config_.bev_channels;
   }
-  heatmap_ = register_module("heatmap", torch::nn::Conv2d(torch::nn::Conv2dOptions(in, config_.classes, 1)));
+  heatmap_ = register_module("heatmap", torch::nn::Conv2d(torch::nn::Conv2dOptions(in, config_.num_classes(), 1)));
   regression_ = register_module("regression", torch::nn::Conv2d(torch::nn::Conv2dOptions(in, kCenterRegression, 1)));
   // Start every cell at the prior centre probability, so the focal loss does not begin with a flood of background.
   at::NoGradGuard no_grad;
@@ -80,5 +108,87 @@ std::vector<at::Tensor> DetectionModelImpl::head_parameters() const {
   for (const at::Tensor& p : regression_->parameters()) out.push_back(p);
   return out;
 }
+
+namespace {
+
+constexpr const char* kFormat = "psa-ssl/detection-model";
+constexpr std::int64_t kVersion = 1;
+constexpr const char* kWhat = "detection model";
+
+DetectionModelConfig read_config(torch::serialize::InputArchive& archive, const std::filesystem::path& file) {
+  torch::serialize::InputArchive config;
+  if (!archive.try_read("config", config)) throw Error("detection model has no 'config' section", {file.string(), ""});
+  DetectionModelConfig c;
+  c.backbone = archive::read_backbone_config(config, file, kWhat);
+  const auto value = [&](const char* key) { return archive::read_value(config, key, file, kWhat); };
+  try {
+    c.classes.clear();
+    const std::string names = value("classes").toStringRef();
+    for (std::size_t start = 0; start <= names.size();) {
+      const std::size_t comma = std::min(names.find(',', start), names.size());
+      c.classes.push_back(names.substr(start, comma - start));
+      start = comma + 1;
+    }
+    c.bev_channels = static_cast<int>(value("bev_channels").toInt());
+    c.bev_layers = static_cast<int>(value("bev_layers").toInt());
+    c.heatmap_prior = value("heatmap_prior").toDouble();
+    c.grid.x_min = value("grid_x_min").toDouble();
+    c.grid.x_max = value("grid_x_max").toDouble();
+    c.grid.y_min = value("grid_y_min").toDouble();
+    c.grid.y_max = value("grid_y_max").toDouble();
+    c.grid.cell = value("grid_cell").toDouble();
+  } catch (const c10::Error& e) {
+    throw Error("detection model config has a value of the wrong type: " + std::string(e.what_without_backtrace()).substr(0, 200), {file.string(), ""});
+  }
+  try {
+    c.validate();
+  } catch (const UsageError& e) {
+    throw Error("detection model config is invalid: " + e.message(), {file.string(), ""});
+  }
+  return c;
+}
+
+}  // namespace
+
+void save_detection_model(const DetectionModelImpl& model, const std::filesystem::path& file) {
+  const DetectionModelConfig& c = model.config();
+  torch::serialize::OutputArchive out;
+  archive::write_header(out, kFormat, kVersion);
+  torch::serialize::OutputArchive config;
+  archive::write_backbone_config(config, c.backbone);
+  std::string names;
+  for (const std::string& n : c.classes) names += (names.empty() ? "" : ",") + n;
+  config.write("classes", c10::IValue(names));
+  config.write("bev_channels", c10::IValue(static_cast<std::int64_t>(c.bev_channels)));
+  config.write("bev_layers", c10::IValue(static_cast<std::int64_t>(c.bev_layers)));
+  config.write("heatmap_prior", c10::IValue(c.heatmap_prior));
+  config.write("grid_x_min", c10::IValue(c.grid.x_min));
+  config.write("grid_x_max", c10::IValue(c.grid.x_max));
+  config.write("grid_y_min", c10::IValue(c.grid.y_min));
+  config.write("grid_y_max", c10::IValue(c.grid.y_max));
+  config.write("grid_cell", c10::IValue(c.grid.cell));
+  out.write("config", config);
+  archive::write_with_model(out, model, file, kWhat);
+}
+
+DetectionModelConfig read_detection_model_config(const std::filesystem::path& file) {
+  torch::serialize::InputArchive in = archive::open(file, kFormat, kVersion, kWhat);
+  return read_config(in, file);
+}
+
+DetectionModel load_detection_model(const std::filesystem::path& file) {
+  torch::serialize::InputArchive in = archive::open(file, kFormat, kVersion, kWhat);
+  DetectionModel model(read_config(in, file));
+  torch::serialize::InputArchive weights;
+  if (!in.try_read("model", weights)) throw Error("detection model has no 'model' section", {file.string(), ""});
+  try {
+    model->load(weights);
+  } catch (const c10::Error& e) {
+    throw Error("stored weights do not fit the model: " + std::string(e.what_without_backtrace()).substr(0, 300), {file.string(), ""});
+  }
+  return model;
+}
+
+void load_pretrained_backbone(DetectionModelImpl& model, const std::filesystem::path& checkpoint) { load_checkpoint(*model.backbone(), checkpoint); }
 
 }  // namespace psa::trainer::det

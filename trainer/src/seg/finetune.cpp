@@ -41,26 +41,6 @@ std::vector<std::size_t> epoch_order(std::size_t frames, std::uint64_t seed, std
   return order;
 }
 
-// Restores the newest readable checkpoint; a torn last.ckpt falls back to the step files.
-std::optional<train::TrainingStateInfo> try_resume(const train::RunDirectory& run, const train::TrainingStateRefs& refs,
-                                                   std::uint64_t config_hash) {
-  for (const std::filesystem::path& file : run.resume_candidates()) {
-    train::TrainingStateInfo info;
-    try {
-      info = train::read_training_state_info(file);
-    } catch (const Error& e) {
-      log::warn("skipping unreadable checkpoint: " + std::string(e.what()));
-      continue;
-    }
-    if (info.config_hash != config_hash)
-      throw UsageError("checkpoint was written under another configuration (config hash " + to_hex(info.config_hash) +
-                           ", this run " + to_hex(config_hash) + "); start a new run folder instead of --resume",
-                       {file.string(), ""});
-    return train::restore_training_state(file, refs);
-  }
-  return std::nullopt;
-}
-
 }  // namespace
 
 void FinetuneParams::validate() const {
@@ -110,7 +90,7 @@ FinetuneResult run_finetune(SegModelImpl& model, const train::RunDirectory& run,
   result.steps = total;
   std::int64_t start = 0;
   if (resume) {
-    if (const auto info = try_resume(run, refs, inputs.config_hash)) {
+    if (const auto info = train::restore_newest(run, refs, inputs.config_hash)) {
       start = info->step;
       result.resumed_from = start;
       log::info("resuming at step " + std::to_string(start) + " of " + std::to_string(total));

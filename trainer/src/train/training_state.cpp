@@ -17,6 +17,9 @@
 
 #include "psa/common/atomic_file.hpp"
 #include "psa/common/error.hpp"
+#include "psa/common/hash.hpp"
+#include "psa/common/log.hpp"
+#include "psa/trainer/train/run_directory.hpp"
 
 namespace fs = std::filesystem;
 
@@ -276,6 +279,24 @@ TrainingStateInfo restore_training_state(const fs::path& file, const TrainingSta
     }
   }
   return info;
+}
+
+std::optional<TrainingStateInfo> restore_newest(const RunDirectory& run, const TrainingStateRefs& refs, std::uint64_t config_hash) {
+  for (const fs::path& file : run.resume_candidates()) {
+    TrainingStateInfo info;
+    try {
+      info = read_training_state_info(file);
+    } catch (const Error& e) {
+      log::warn("skipping unreadable checkpoint: " + std::string(e.what()));
+      continue;
+    }
+    if (info.config_hash != config_hash)
+      throw UsageError("checkpoint was written under another configuration (config hash " + to_hex(info.config_hash) + ", this run " +
+                           to_hex(config_hash) + "); start a new run folder instead of --resume",
+                       {file.string(), ""});
+    return restore_training_state(file, refs);
+  }
+  return std::nullopt;
 }
 
 }  // namespace psa::trainer::train

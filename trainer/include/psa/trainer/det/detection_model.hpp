@@ -11,6 +11,8 @@
 #include <torch/nn/pimpl.h>
 
 #include <cstdint>
+#include <filesystem>
+#include <string>
 #include <vector>
 
 #include "psa/trainer/det/center_head.hpp"
@@ -26,13 +28,15 @@ at::Tensor scatter_to_bev(const at::Tensor& features, const at::Tensor& xy, cons
 
 struct DetectionModelConfig {
   MinkUNetConfig backbone = MinkUNetConfig::cpu();  // the trunk psa-train pretrains
-  int classes = 3;                                  // Car, Pedestrian, Cyclist
+  std::vector<std::string> classes = {"Car", "Pedestrian", "Cyclist"};  // KITTI type names, one heat map each
   int bev_channels = 64;                            // width of the 2-D trunk
   int bev_layers = 2;                               // 3 x 3 conv + BN + ReLU layers of the 2-D trunk
   double heatmap_prior = 0.1;                       // initial centre probability: bias -log((1 - p) / p) (CenterNet)
   BevGrid grid;                                     // the BEV map's range and cell
 
+  int num_classes() const { return static_cast<int>(classes.size()); }
   void validate() const;  // psa::UsageError naming the field
+  bool operator==(const DetectionModelConfig&) const = default;
 };
 
 struct DetectionOutput {
@@ -57,5 +61,15 @@ class DetectionModelImpl : public torch::nn::Module {
   torch::nn::Conv2d heatmap_{nullptr}, regression_{nullptr};
 };
 TORCH_MODULE(DetectionModel);
+
+// The model file psa-detect writes and reads (model.pt), a versioned libtorch archive:
+//   format "psa-ssl/detection-model", version 1; config/... backbone, classes (comma-separated), bev_channels,
+//   bev_layers, heatmap_prior, grid x_min x_max y_min y_max cell; model: the module's parameters and buffers.
+void save_detection_model(const DetectionModelImpl& model, const std::filesystem::path& file);
+DetectionModelConfig read_detection_model_config(const std::filesystem::path& file);
+DetectionModel load_detection_model(const std::filesystem::path& file);
+// Copies a psa-train backbone.pt (checkpoint.hpp) into the model's backbone, tensor by tensor; the backbone
+// configurations must agree. Throws psa::Error naming the file otherwise.
+void load_pretrained_backbone(DetectionModelImpl& model, const std::filesystem::path& checkpoint);
 
 }  // namespace psa::trainer::det

@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <map>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -26,6 +27,8 @@ class Optimizer;
 }  // namespace torch::optim
 
 namespace psa::trainer::train {
+
+class RunDirectory;
 
 inline constexpr std::int64_t kTrainingStateVersion = 2;
 
@@ -55,5 +58,10 @@ TrainingStateInfo restore_training_state(const std::filesystem::path& file, cons
 
 // Only the info section (cheap checks before building a model).
 TrainingStateInfo read_training_state_info(const std::filesystem::path& file);
+
+// Restores the newest readable checkpoint of `run` (last.ckpt, else the step files newest first; unreadable ones
+// are skipped with a warning) and returns its info; nullopt when there is none. A checkpoint written under another
+// configuration hash is a psa::UsageError naming the file (start a new run folder instead).
+std::optional<TrainingStateInfo> restore_newest(const RunDirectory& run, const TrainingStateRefs& refs, std::uint64_t config_hash);
 
 }  // namespace psa::trainer::train
