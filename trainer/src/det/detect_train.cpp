@@ -89,7 +89,7 @@ double one_cycle_beta1(const DetectTrainParams& p, std::int64_t step, std::int64
 config::Params DetectConfig::params() {
   config::Params p;
   p.add_choice("model.backbone", &backbone, minkunet_variant_names(), "MinkUNet variant without --pretrained (with one: its own)");
-  p.add("model.bev_channels", &model.bev_channels, "width of the 2-D BEV trunk (64)");
+  p.add("model.bev_channels", &model.bev_channels, "width of the 2-D BEV trunk (32)");
   p.add("model.bev_layers", &model.bev_layers, "3x3 conv layers of the BEV trunk (2)");
   p.add("model.heatmap_prior", &model.heatmap_prior, "initial centre probability of the heat maps (0.1)");
   p.add("grid.x_min", &model.grid.x_min, "detection range, m (0)");

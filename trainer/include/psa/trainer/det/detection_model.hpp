@@ -29,7 +29,7 @@ at::Tensor scatter_to_bev(const at::Tensor& features, const at::Tensor& xy, cons
 struct DetectionModelConfig {
   MinkUNetConfig backbone = MinkUNetConfig::cpu();  // the trunk psa-train pretrains
   std::vector<std::string> classes = {"Car", "Pedestrian", "Cyclist"};  // KITTI type names, one heat map each
-  int bev_channels = 64;                            // width of the 2-D trunk
+  int bev_channels = 32;                            // width of the 2-D trunk: 32 keeps prediction within 1.5x the backbone forward (bench_detect)
   int bev_layers = 2;                               // 3 x 3 conv + BN + ReLU layers of the 2-D trunk
   double heatmap_prior = 0.1;                       // initial centre probability: bias -log((1 - p) / p) (CenterNet)
   BevGrid grid;                                     // the BEV map's range and cell

@@ -1,0 +1,118 @@
+// Detection speed beside segmentation on the same backbone and the same voxels, in one run: the backbone's own
+// forward (no gradient), psa-detect's prediction (forward, heat-map decoding, NMS, label_2 objects), a detection
+// training step (forward, focal + L1 loss, backward, AdamW) and a segmentation fine-tuning step (forward, CE,
+// backward, SGD), per frame, median over repeats.
+//   bench_detect [--dataset KITTI/training] [--backbone cpu] [--bev-channels 64] [--repeats 5] [--threads 1]
+#include <ATen/ATen.h>
+#include <torch/optim/adamw.h>
+#include <torch/optim/sgd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "psa/common/cli.hpp"
+#include "psa/common/error.hpp"
+#include "psa/data/frame.hpp"
+#include "psa/trainer/det/detect_train.hpp"
+#include "psa/trainer/runtime.hpp"
+#include "psa/trainer/seg/seg_model.hpp"
+
+namespace fs = std::filesystem;
+namespace det = psa::trainer::det;
+
+namespace {
+
+double median_ms(int repeats, const std::function<void()>& body) {
+  body();  // warm-up: allocator, kernel maps
+  std::vector<double> ms;
+  for (int r = 0; r < repeats; ++r) {
+    const auto t0 = std::chrono::steady_clock::now();
+    body();
+    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  }
+  std::sort(ms.begin(), ms.end());
+  return ms[ms.size() / 2];
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Detection vs segmentation speed on one backbone (docs/detection.md)", "bench_detect"};
+  std::string dataset = "../shared/data/real/kitti_object/training", backbone = "cpu";
+  int repeats = 5, threads = 1, bev_channels = det::DetectionModelConfig{}.bev_channels;
+  app.add_option("--dataset", dataset, "KITTI-layout split (velodyne, label_2, calib)");
+  app.add_option("--backbone", backbone, "MinkUNet variant");
+  app.add_option("--repeats", repeats, "timed repeats per measurement");
+  app.add_option("--threads", threads, "compute threads");
+  app.add_option("--bev-channels", bev_channels, "width of the BEV trunk (model.bev_channels)");
+  CLI11_PARSE(app, argc, argv);
+  try {
+    if (!fs::exists(dataset)) {
+      std::printf("bench_detect: %s not found (run from the project root with ../shared beside it, or pass --dataset)\n", dataset.c_str());
+      return 0;
+    }
+    psa::trainer::set_compute_threads(threads);
+    const c10::Device cpu(c10::kCPU);
+    det::DetectConfig cfg;
+    cfg.model.backbone = psa::trainer::minkunet_variant(backbone);
+    cfg.model.bev_channels = bev_channels;
+    cfg.resolve();
+    const auto frames = det::discover_detection_frames(dataset, "", /*need_labels=*/true);
+    const det::DetectionFrame& f = frames.front();
+    const psa::PointCloud cloud = psa::data::read_frame(f.ref).cloud;
+    const auto gt = psa::data::kitti_objects_to_gt_boxes(psa::data::read_kitti_label(f.label), psa::data::read_kitti_calib(f.calib));
+    const det::DetectionSample sample = det::make_detection_sample(cloud, gt, cfg.sample, cfg.augment, nullptr);
+    const psa::data::KittiCalib calib = psa::data::read_kitti_calib(f.calib);
+    const psa::trainer::VoxelBatch batch = psa::trainer::make_voxel_batch({&sample.voxels}, at::TensorOptions().dtype(at::kFloat));
+
+    at::manual_seed(0);
+    det::DetectionModel model(cfg.model);
+    psa::trainer::seg::SegModelConfig seg_config;
+    seg_config.backbone = cfg.model.backbone;
+    psa::trainer::seg::SegModel seg_model(seg_config);
+
+    model->eval();
+    const double backbone_ms = median_ms(repeats, [&] {
+      at::NoGradGuard no_grad;
+      (void)model->backbone()->forward(batch.tensor);
+    });
+    const double predict_ms = median_ms(repeats, [&] { (void)det::predict_objects(*model, sample, calib, cfg.predict, cpu); });
+    model->train();
+    torch::optim::AdamW adam(model->parameters(), torch::optim::AdamWOptions(1e-4));
+    const at::Tensor heat = sample.targets.heatmap.unsqueeze(0);
+    const double det_step_ms = median_ms(repeats, [&] {
+      adam.zero_grad();
+      const det::DetectionOutput out = model->forward(batch);
+      const at::Tensor loss = det::center_focal_loss(out.logits, heat) +
+                              0.25 * det::center_regression_loss(out.regression[0], sample.targets.index, sample.targets.regression);
+      loss.backward();
+      adam.step();
+    });
+    seg_model->train();
+    torch::optim::SGD sgd(seg_model->parameters(), torch::optim::SGDOptions(1e-4));
+    const at::Tensor labels = at::randint(0, seg_config.num_classes, {batch.tensor.rows()}, at::kLong);
+    const double seg_step_ms = median_ms(repeats, [&] {
+      sgd.zero_grad();
+      const at::Tensor loss = at::cross_entropy_loss(seg_model->forward(batch.tensor), labels);
+      loss.backward();
+      sgd.step();
+    });
+    std::printf("bench_detect: frame %s, %lld points in range, %lld voxels, backbone %s, BEV trunk %d channels, %d thread(s), median of %d\n", f.ref.id.c_str(),
+                static_cast<long long>(sample.points.size()), static_cast<long long>(sample.voxels.voxels()), backbone.c_str(), bev_channels, threads, repeats);
+    std::printf("%-44s %10s %8s\n", "measurement", "ms/frame", "ratio");
+    std::printf("%-44s %10.1f %8.2f\n", "backbone forward (no grad)", backbone_ms, 1.0);
+    std::printf("%-44s %10.1f %8.2f\n", "detection predict (forward+decode+NMS)", predict_ms, predict_ms / backbone_ms);
+    std::printf("%-44s %10.1f %8.2f\n", "detection training step (batch 1)", det_step_ms, det_step_ms / backbone_ms);
+    std::printf("%-44s %10.1f %8.2f\n", "segmentation fine-tuning step (batch 1)", seg_step_ms, seg_step_ms / backbone_ms);
+    std::printf("detection step / segmentation step: %.2f\n", det_step_ms / seg_step_ms);
+    return 0;
+  } catch (const psa::Error& e) {
+    std::fprintf(stderr, "bench_detect: %s\n", e.what());
+    return 1;
+  }
+}
