@@ -107,6 +107,11 @@ config::Params DetectConfig::params() {
   p.add("augment.max_rotation_rad", &augment.max_rotation_rad, "global rotation about z, +-radians (pi/4)");
   p.add("augment.scale_low", &augment.scale_low, "smallest global scaling (0.95)");
   p.add("augment.scale_high", &augment.scale_high, "largest global scaling (1.05)");
+  p.add("augment.gt_sampling.enabled", &gt_sampling.enabled, "paste database objects into training samples (true)");
+  p.add("augment.gt_sampling.car", &gt_sampling_car, "Car objects pasted per sample at most (15)");
+  p.add("augment.gt_sampling.pedestrian", &gt_sampling_pedestrian, "Pedestrian objects pasted per sample at most (10)");
+  p.add("augment.gt_sampling.cyclist", &gt_sampling_cyclist, "Cyclist objects pasted per sample at most (10)");
+  p.add("augment.gt_sampling.min_points", &gt_sampling.min_points, "points an object needs to enter the database (5)");
   p.add("train.epochs", &train.epochs, "passes over the training frames (80)");
   p.add("train.batch_size", &train.batch_size, "frames per step (4)");
   p.add("train.max_steps", &train.max_steps, "stop after this many steps; 0 = epochs x steps per epoch");
@@ -133,6 +138,9 @@ config::Params DetectConfig::params() {
 }
 
 void DetectConfig::resolve() {
+  for (const int n : {gt_sampling_car, gt_sampling_pedestrian, gt_sampling_cyclist})
+    if (n < 0) throw UsageError("augment.gt_sampling counts must be >= 0, got " + std::to_string(n));
+  gt_sampling.per_class = {{"Car", gt_sampling_car}, {"Pedestrian", gt_sampling_pedestrian}, {"Cyclist", gt_sampling_cyclist}};
   sample.grid = model.grid;
   sample.classes = model.classes;
   model.validate();
@@ -216,6 +224,20 @@ DetectTrainResult run_detection_training(DetectionModelImpl& model, const train:
   std::optional<train::JsonlLog> log_file;
   if (run.writer()) log_file.emplace(run.log_file(), result.resumed_from >= 0 ? std::optional<std::int64_t>(start) : std::nullopt);
 
+  // The GT database of the training frames (read once, in frame order, so a resumed run rebuilds the same one).
+  GtDatabase database;
+  const bool sampling = config.augment_enabled && config.gt_sampling.enabled;
+  if (sampling) {
+    for (const DetectionFrame& f : frames) {
+      try {
+        database.add_frame(data::read_frame(f.ref).cloud, read_frame_gt(f), config.sample.classes, config.gt_sampling.min_points);
+      } catch (const Error& e) {
+        throw e.with_context({f.ref.points.string(), f.ref.id});
+      }
+    }
+    log::info("GT database: " + std::to_string(database.size()) + " objects from " + std::to_string(n) + " frames");
+  }
+
   Progress progress("psa-detect", static_cast<std::size_t>(std::max<std::int64_t>(0, total - start)), progress_mode_for(quiet || !run.writer()));
   const at::TensorOptions float_options = at::TensorOptions().dtype(at::kFloat).device(device);
   std::vector<std::size_t> order;
@@ -234,8 +256,10 @@ DetectTrainResult run_detection_training(DetectionModelImpl& model, const train:
       const DetectionFrame& f = frames[order[slot]];
       augment::Rng rng(augment::mix_seed(augment::mix_seed(p.seed, static_cast<std::uint64_t>(step)), slot - first));
       try {
-        samples.push_back(make_detection_sample(data::read_frame(f.ref).cloud, read_frame_gt(f), config.sample, config.augment,
-                                                config.augment_enabled ? &rng : nullptr));
+        PointCloud cloud = data::read_frame(f.ref).cloud;
+        std::vector<data::GtBox> gt = read_frame_gt(f);
+        if (sampling) paste_gt_objects(cloud, gt, database, config.gt_sampling, rng);
+        samples.push_back(make_detection_sample(cloud, gt, config.sample, config.augment, config.augment_enabled ? &rng : nullptr));
       } catch (const Error& e) {
         throw e.with_context({f.ref.points.string(), f.ref.id});
       }

@@ -18,6 +18,7 @@
 #include "psa/data/kitti_object.hpp"
 #include "psa/trainer/det/detection_model.hpp"
 #include "psa/trainer/det/detection_sample.hpp"
+#include "psa/trainer/det/gt_sampling.hpp"
 #include "psa/trainer/train/run_directory.hpp"
 
 namespace psa::trainer::det {
@@ -61,7 +62,9 @@ struct DetectConfig {
   DetectionModelConfig model;
   DetectionSampleParams sample;
   DetectionAugmentParams augment;
-  bool augment_enabled = true;       // train-time flip / rotation / scaling
+  bool augment_enabled = true;       // train-time flip / rotation / scaling and GT-box sampling
+  GtSamplingParams gt_sampling;      // per_class filled from the three counts below by resolve()
+  int gt_sampling_car = 15, gt_sampling_pedestrian = 10, gt_sampling_cyclist = 10;  // pasted per sample at most (OpenPCDet's KITTI groups)
   DetectTrainParams train;
   DetectPredictParams predict;
 
