@@ -23,6 +23,7 @@
 #include "psa/trainer/sparse_tensor.hpp"
 #include "psa/trainer/train/gradient_clipping.hpp"
 #include "psa/trainer/train/jsonl_log.hpp"
+#include "psa/trainer/train/epoch_order.hpp"
 #include "psa/trainer/train/training_state.hpp"
 
 namespace psa::trainer::det {
@@ -38,14 +39,6 @@ double ms_since(Clock::time_point start) { return std::chrono::duration<double, 
 // end + (start - end) / 2 * (1 + cos(pi * t)), t in [0, 1].
 double cosine_between(double start, double end, double t) { return end + 0.5 * (start - end) * (1.0 + std::cos(kPi * t)); }
 
-// A seeded shuffle per epoch, so a resume at any step finds the same frames.
-std::vector<std::size_t> epoch_order(std::size_t frames, std::uint64_t seed, std::int64_t epoch) {
-  std::vector<std::size_t> order(frames);
-  std::iota(order.begin(), order.end(), std::size_t{0});
-  augment::Rng rng(augment::mix_seed(augment::mix_seed(seed, 0xDE7EC7), static_cast<std::uint64_t>(epoch)));
-  for (std::size_t i = frames; i > 1; --i) std::swap(order[i - 1], order[rng.below(i)]);
-  return order;
-}
 
 std::vector<data::GtBox> read_frame_gt(const DetectionFrame& f) {
   return data::kitti_objects_to_gt_boxes(data::read_kitti_label(f.label), data::read_kitti_calib(f.calib));
@@ -246,7 +239,7 @@ DetectTrainResult run_detection_training(DetectionModelImpl& model, const train:
   for (std::int64_t step = start; step < total; ++step) {
     const Clock::time_point step_start = Clock::now();
     const std::int64_t epoch = step / per_epoch, batch_in_epoch = step % per_epoch;
-    if (epoch != cached_epoch) order = epoch_order(n, p.seed, epoch), cached_epoch = epoch;
+    if (epoch != cached_epoch) order = train::epoch_order(n, p.seed, 0xDE7EC7, epoch), cached_epoch = epoch;
     const bool frozen = step < p.warmup_steps;
     set_backbone_frozen(model, frozen);
 

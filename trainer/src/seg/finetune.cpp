@@ -22,6 +22,7 @@
 #include "psa/trainer/train/gradient_clipping.hpp"
 #include "psa/trainer/train/jsonl_log.hpp"
 #include "psa/trainer/train/lr_schedule.hpp"
+#include "psa/trainer/train/epoch_order.hpp"
 #include "psa/trainer/train/training_state.hpp"
 
 namespace psa::trainer::seg {
@@ -32,14 +33,6 @@ using Clock = std::chrono::steady_clock;
 
 double ms_since(Clock::time_point start) { return std::chrono::duration<double, std::milli>(Clock::now() - start).count(); }
 
-// The frame order of one epoch: a seeded shuffle, so resuming at (epoch, batch) finds the same frames.
-std::vector<std::size_t> epoch_order(std::size_t frames, std::uint64_t seed, std::int64_t epoch) {
-  std::vector<std::size_t> order(frames);
-  std::iota(order.begin(), order.end(), std::size_t{0});
-  augment::Rng rng(augment::mix_seed(augment::mix_seed(seed, 0x5E6F17E), static_cast<std::uint64_t>(epoch)));
-  for (std::size_t i = frames; i > 1; --i) std::swap(order[i - 1], order[rng.below(i)]);
-  return order;
-}
 
 }  // namespace
 
@@ -109,7 +102,7 @@ FinetuneResult run_finetune(SegModelImpl& model, const train::RunDirectory& run,
   for (std::int64_t step = start; step < total; ++step) {
     const Clock::time_point step_start = Clock::now();
     const std::int64_t epoch = step / per_epoch, batch_in_epoch = step % per_epoch;
-    if (epoch != cached_epoch) order = epoch_order(n, p.seed, epoch), cached_epoch = epoch;
+    if (epoch != cached_epoch) order = train::epoch_order(n, p.seed, 0x5E6F17E, epoch), cached_epoch = epoch;
 
     // Load and augment the batch.
     // This rank's block of the global batch. A block past the end of a short last batch wraps to the epoch's first
