@@ -44,6 +44,83 @@ std::vector<data::GtBox> read_frame_gt(const DetectionFrame& f) {
   return data::kitti_objects_to_gt_boxes(data::read_kitti_label(f.label), data::read_kitti_calib(f.calib));
 }
 
+
+void check_training_inputs(const DetectionModelImpl& model, const std::vector<DetectionFrame>& frames, const DetectConfig& config) {
+  config.train.validate();
+  if (frames.empty()) throw UsageError("detection training needs at least one frame");
+  if (!(model.config().grid.x_min == config.sample.grid.x_min && model.config().grid.cell == config.sample.grid.cell &&
+        model.config().classes == config.sample.classes))
+    throw UsageError("the model's grid and classes differ from the sample parameters'");
+}
+
+// The GT database of the training frames, read once in frame order (a resumed run rebuilds the same one).
+GtDatabase build_gt_database(const std::vector<DetectionFrame>& frames, const DetectConfig& config) {
+  GtDatabase database;
+  for (const DetectionFrame& f : frames) {
+    try {
+      database.add_frame(data::read_frame(f.ref).cloud, read_frame_gt(f), config.sample.classes, config.gt_sampling.min_points);
+    } catch (const Error& e) {
+      throw e.with_context({f.ref.points.string(), f.ref.id});
+    }
+  }
+  log::info("GT database: " + std::to_string(database.size()) + " objects from " + std::to_string(frames.size()) + " frames");
+  return database;
+}
+
+// The samples of one step: slots first.. of the epoch order, each with its own seeded generator (step, slot), which
+// drives the GT pasting (when `database` is given) and the augmentation.
+std::vector<DetectionSample> load_batch(const std::vector<DetectionFrame>& frames, const std::vector<std::size_t>& order, std::size_t first,
+                                        std::int64_t step, const DetectConfig& config, const GtDatabase* database) {
+  const std::size_t n = frames.size(), batch = static_cast<std::size_t>(config.train.batch_size);
+  std::vector<DetectionSample> samples;
+  for (std::size_t slot = first; slot < std::min(n, first + batch); ++slot) {
+    const DetectionFrame& f = frames[order[slot]];
+    augment::Rng rng(augment::mix_seed(augment::mix_seed(config.train.seed, static_cast<std::uint64_t>(step)), slot - first));
+    try {
+      PointCloud cloud = data::read_frame(f.ref).cloud;
+      std::vector<data::GtBox> gt = read_frame_gt(f);
+      if (database) paste_gt_objects(cloud, gt, *database, config.gt_sampling, rng);
+      samples.push_back(make_detection_sample(cloud, gt, config.sample, config.augment, config.augment_enabled ? &rng : nullptr));
+    } catch (const Error& e) {
+      throw e.with_context({f.ref.points.string(), f.ref.id});
+    }
+  }
+  return samples;
+}
+
+struct StepLosses {
+  at::Tensor total, heatmap, regression;
+  std::int64_t objects = 0;
+};
+
+// Focal loss over the batch's heat maps plus the weighted L1 at the centres, the latter a mean over the batch's
+// objects (each frame's mean times its object count).
+StepLosses detection_losses(const DetectionOutput& out, const std::vector<DetectionSample>& samples, const DetectTrainParams& p,
+                            const c10::Device& device) {
+  StepLosses l;
+  std::vector<at::Tensor> heatmaps;
+  for (const DetectionSample& s : samples) heatmaps.push_back(s.targets.heatmap);
+  l.heatmap = center_focal_loss(out.logits, at::stack(heatmaps).to(device));
+  l.regression = at::zeros({}, out.regression.options());
+  for (std::size_t b = 0; b < samples.size(); ++b) {
+    const CenterTargets& t = samples[b].targets;
+    l.regression = l.regression + center_regression_loss(out.regression[static_cast<std::int64_t>(b)], t.index.to(device), t.regression.to(device)) *
+                                      static_cast<double>(t.index.size(0));
+    l.objects += t.index.size(0);
+  }
+  l.regression = l.regression / static_cast<double>(std::max<std::int64_t>(l.objects, 1));
+  l.total = l.heatmap + p.regression_weight * l.regression;
+  return l;
+}
+
+void set_adam_schedule(torch::optim::AdamW& optimizer, double lr, double beta1, double beta2) {
+  for (auto& group : optimizer.param_groups()) {
+    auto& options = static_cast<torch::optim::AdamWOptions&>(group.options());
+    options.lr(lr);
+    options.betas({beta1, beta2});
+  }
+}
+
 }  // namespace
 
 void DetectTrainParams::validate() const {
@@ -192,11 +269,7 @@ DetectTrainResult run_detection_training(DetectionModelImpl& model, const train:
                                          const DetectConfig& config, std::uint64_t config_hash, const c10::Device& device, bool resume,
                                          bool quiet) {
   const DetectTrainParams& p = config.train;
-  p.validate();
-  if (frames.empty()) throw UsageError("detection training needs at least one frame");
-  if (!(model.config().grid.x_min == config.sample.grid.x_min && model.config().grid.cell == config.sample.grid.cell &&
-        model.config().classes == config.sample.classes))
-    throw UsageError("the model's grid and classes differ from the sample parameters'");
+  check_training_inputs(model, frames, config);
   const std::size_t n = frames.size();
   const std::int64_t per_epoch = static_cast<std::int64_t>((n + static_cast<std::size_t>(p.batch_size) - 1) / static_cast<std::size_t>(p.batch_size));
   const std::int64_t total = p.max_steps > 0 ? p.max_steps : per_epoch * p.epochs;
@@ -216,20 +289,8 @@ DetectTrainResult run_detection_training(DetectionModelImpl& model, const train:
     }
   std::optional<train::JsonlLog> log_file;
   if (run.writer()) log_file.emplace(run.log_file(), result.resumed_from >= 0 ? std::optional<std::int64_t>(start) : std::nullopt);
-
-  // The GT database of the training frames (read once, in frame order, so a resumed run rebuilds the same one).
-  GtDatabase database;
   const bool sampling = config.augment_enabled && config.gt_sampling.enabled;
-  if (sampling) {
-    for (const DetectionFrame& f : frames) {
-      try {
-        database.add_frame(data::read_frame(f.ref).cloud, read_frame_gt(f), config.sample.classes, config.gt_sampling.min_points);
-      } catch (const Error& e) {
-        throw e.with_context({f.ref.points.string(), f.ref.id});
-      }
-    }
-    log::info("GT database: " + std::to_string(database.size()) + " objects from " + std::to_string(n) + " frames");
-  }
+  const GtDatabase database = sampling ? build_gt_database(frames, config) : GtDatabase{};
 
   Progress progress("psa-detect", static_cast<std::size_t>(std::max<std::int64_t>(0, total - start)), progress_mode_for(quiet || !run.writer()));
   const at::TensorOptions float_options = at::TensorOptions().dtype(at::kFloat).device(device);
@@ -243,56 +304,24 @@ DetectTrainResult run_detection_training(DetectionModelImpl& model, const train:
     const bool frozen = step < p.warmup_steps;
     set_backbone_frozen(model, frozen);
 
-    std::vector<DetectionSample> samples;
     const std::size_t first = static_cast<std::size_t>(batch_in_epoch) * static_cast<std::size_t>(p.batch_size);
-    for (std::size_t slot = first; slot < std::min(n, first + static_cast<std::size_t>(p.batch_size)); ++slot) {
-      const DetectionFrame& f = frames[order[slot]];
-      augment::Rng rng(augment::mix_seed(augment::mix_seed(p.seed, static_cast<std::uint64_t>(step)), slot - first));
-      try {
-        PointCloud cloud = data::read_frame(f.ref).cloud;
-        std::vector<data::GtBox> gt = read_frame_gt(f);
-        if (sampling) paste_gt_objects(cloud, gt, database, config.gt_sampling, rng);
-        samples.push_back(make_detection_sample(cloud, gt, config.sample, config.augment, config.augment_enabled ? &rng : nullptr));
-      } catch (const Error& e) {
-        throw e.with_context({f.ref.points.string(), f.ref.id});
-      }
-    }
-    std::vector<const Voxelization*> voxels;
-    std::vector<at::Tensor> heatmaps;
-    std::int64_t objects = 0;
-    for (const DetectionSample& s : samples) {
-      voxels.push_back(&s.voxels);
-      heatmaps.push_back(s.targets.heatmap);
-      objects += s.targets.index.size(0);
-    }
+    const std::vector<DetectionSample> samples = load_batch(frames, order, first, step, config, sampling ? &database : nullptr);
     const double load_ms = ms_since(step_start);
+    std::vector<const Voxelization*> voxels;
+    for (const DetectionSample& s : samples) voxels.push_back(&s.voxels);
     const VoxelBatch batch = make_voxel_batch(voxels, float_options);
     optimizer.zero_grad();
-    const DetectionOutput out = model.forward(batch);
-    const at::Tensor heat_loss = center_focal_loss(out.logits, at::stack(heatmaps).to(device));
-    at::Tensor reg_loss = at::zeros({}, float_options);
-    for (std::size_t b = 0; b < samples.size(); ++b) {
-      const CenterTargets& t = samples[b].targets;
-      // Each frame's mean times its object count: the batch loss is the mean over the batch's objects.
-      reg_loss = reg_loss + center_regression_loss(out.regression[static_cast<std::int64_t>(b)], t.index.to(device), t.regression.to(device)) *
-                                static_cast<double>(t.index.size(0));
-    }
-    reg_loss = reg_loss / static_cast<double>(std::max<std::int64_t>(objects, 1));
-    const at::Tensor loss = heat_loss + p.regression_weight * reg_loss;
-    const double loss_value = loss.item<double>();
+    const StepLosses loss = detection_losses(model.forward(batch), samples, p, device);
+    const double loss_value = loss.total.item<double>();
     if (!std::isfinite(loss_value))
-      throw Error("non-finite loss at step " + std::to_string(step + 1) + "; lower train.lr", {"", samples.empty() ? "" : frames[order[first]].ref.id});
-    loss.backward();
+      throw Error("non-finite loss at step " + std::to_string(step + 1) + "; lower train.lr", {"", frames[order[first]].ref.id});
+    loss.total.backward();
     std::vector<at::Tensor> trained;
     for (const at::Tensor& t : model.parameters())
       if (t.requires_grad()) trained.push_back(t);
     const double grad_norm = train::clip_gradient_norm(trained, p.grad_clip);
     const double lr = one_cycle_lr(p, step, total), beta1 = one_cycle_beta1(p, step, total);
-    for (auto& group : optimizer.param_groups()) {
-      auto& options = static_cast<torch::optim::AdamWOptions&>(group.options());
-      options.lr(lr);
-      options.betas({beta1, p.beta2});
-    }
+    set_adam_schedule(optimizer, lr, beta1, p.beta2);
     optimizer.step();
     result.last_loss = loss_value;
 
@@ -303,12 +332,12 @@ DetectTrainResult run_detection_training(DetectionModelImpl& model, const train:
                         {"lr", lr},
                         {"beta1", beta1},
                         {"loss", loss_value},
-                        {"loss_heatmap", heat_loss.item<double>()},
-                        {"loss_regression", reg_loss.item<double>()},
+                        {"loss_heatmap", loss.heatmap.item<double>()},
+                        {"loss_regression", loss.regression.item<double>()},
                         {"grad_norm", grad_norm},
                         {"frozen_backbone", frozen},
                         {"frames", static_cast<std::int64_t>(samples.size())},
-                        {"objects", objects},
+                        {"objects", loss.objects},
                         {"voxels", batch.tensor.rows()},
                         {"load_ms", load_ms},
                         {"step_ms", ms_since(step_start)}});
