@@ -1,5 +1,5 @@
 // Times the beam-pattern re-rendering of one real KITTI frame (124k points) into every sensor of the table, on
-// one core, and prints our median next to the paper's 20 ms per cloud (digest §1.4, §9). A program, not a test,
+// one core, and prints our median next to the paper's average of 20 ms per cloud. A program, not a test,
 // so CI timings never depend on machine load.
 //   psa-augment-bench [frame.bin] [repetitions]
 #include <algorithm>

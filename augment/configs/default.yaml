@@ -1,4 +1,4 @@
-# The reference view-augmentation order of the PSA-SSL pretraining loader (digest §1.3), one view at a time.
+# The reference view-augmentation order of the PSA-SSL pretraining loader (prepare_data_pretrain), one view at a time.
 # Reorder, tune (any parameter of the op) or disable (enabled: false) steps; `probability` applies a step with
 # that chance. docs/augment.md lists every op and key.
 view_augmentations:

@@ -124,7 +124,7 @@ void check_inputs(const Scene& scene, const data::SensorModel& sensor, const Ren
                      scene.context);
 }
 
-// The reference's projection (digest §1.4) in one place, shared by points and box centres.
+// The reference's projection (PSA-SSL LiDAR_augmentation.py) in one place, shared by points and box centres.
 struct CornerGrid {
   double fov_up, fov_down, fov;
   int rows, columns;

@@ -1,5 +1,5 @@
 # nuScenes lidarseg learning map: raw class (one uint8 per point in <token>_lidarseg.bin) -> training id.
-# Source: PSA utils/data_map.py (../shared/reference/digest.md §10). Compiled into psa_data; raw ids missing
+# Source: the PSA-SSL reference code's utils/data_map.py. Compiled into psa_data; raw ids missing
 # from learning_map map to ignore_id.
 dataset: nuscenes
 ignore_id: 0

@@ -1,6 +1,6 @@
 # SemanticKITTI learning map: raw semantic id (low 16 bits of a .label entry) -> training id.
 # Source: the `learning_map` of semantic-kitti-api's semantic-kitti.yaml, identical in the SegContrast and PSA
-# loaders (../shared/reference/digest.md §2). This file is compiled into psa_data (data/CMakeLists.txt);
+# loaders (data_utils/data_map.py, utils/data_map.py). This file is compiled into psa_data (data/CMakeLists.txt);
 # raw ids missing from learning_map map to ignore_id.
 dataset: semantickitti
 ignore_id: 0

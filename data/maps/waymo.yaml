@@ -1,4 +1,4 @@
-# Waymo segmentation classes (../shared/reference/digest.md §10): the label .npy files already hold training ids
+# Waymo segmentation classes (the 23 the PSA-SSL loader reads): the label .npy files already hold training ids
 # 0..22, so the learning map is the identity. Treating 0 (UNDEFINED) as ignore is our choice, as in the other
 # maps; the reference script that writes these labels was not found. Compiled into psa_data.
 dataset: waymo

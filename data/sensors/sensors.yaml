@@ -5,7 +5,7 @@
 #   ring 0 is the highest beam; elevations_deg lists the beams top to bottom (strictly decreasing).
 #   Without elevations_deg the beams are spread uniformly from fov_up_deg (ring 0) to fov_down_deg (last ring).
 #   fov_up_deg / fov_down_deg are the nominal field of view used by the beam-pattern projection
-#   (digest §1.4, the paper's LiDAR configs); measured beam tables may exceed it slightly.
+#   (VFoV_max / VFoV_min of the PSA-SSL LiDAR configs); measured beam tables may exceed it slightly.
 #   columns is the horizontal resolution W (firings per revolution); column c looks at azimuth 2*pi*(c+0.5)/W,
 #   counter-clockwise from +x, so a ring starts just left of straight ahead, as in KITTI's point order.
 #   detection_range_m: range at which a 10 % reflective target at normal incidence is still detected

@@ -1,5 +1,5 @@
 // Per-step time of pretraining, SC vs PSA-SC at the same batch (paper: PSA-SC 2.75 s/iter vs SC 4.1 s, -33%,
-// because a beam-pattern view is sparser; digest §1.6). Each method runs the real training loop (run_pretraining)
+// because a beam-pattern view is sparser). Each method runs the real training loop (run_pretraining)
 // for warm-up + measured steps in a scratch run folder; the breakdown comes from its log.jsonl.
 //   bench_pretrain_step --dataset D --clusters C --boxes B [--config FILE] [--set k=v] [--steps N] [--warmup W]
 #include <torch/csrc/autograd/profiler_legacy.h>

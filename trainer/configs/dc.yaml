@@ -1,13 +1,13 @@
-# DepthContrast as PSA-SSL runs it (digest §3): scene max-pooling, tau 0.1, queue 8152, no box head, no LPA.
+# DepthContrast as PSA-SSL runs it: scene max-pooling, tau 0.1, queue 8152, no box head, no LPA.
 method: dc
 backbone: reference
 optim:
-  lr: 0.12               # digest §1.6
+  lr: 0.12               # peak lr of the PSA-SSL pretraining configs
   momentum: 0.9
   nesterov: true
   weight_decay: 0.0001   # on every parameter, BN included (as the reference)
   eta_min_ratio: 0.001   # cosine to lr/1000
-  schedule: per_iteration  # per_epoch = the reference script (digest §11.7)
+  schedule: per_iteration  # per_epoch = the reference script, which steps the cosine once per epoch
   grad_clip: 10
   epochs: 200            # main runs (30 for the sensitivity studies)
   batch_size: 16         # per rank: 16 x 2 GPUs = 32 as the paper

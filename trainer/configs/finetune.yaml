@@ -1,4 +1,4 @@
-# psa-finetune, the paper's semantic-segmentation fine-tuning (digest §1.7; docs/finetune.md).
+# psa-finetune, the paper's semantic-segmentation fine-tuning (docs/finetune.md).
 # The backbone variant comes from the --pretrained checkpoint; model.variant only applies to --pretrained none.
 model:
   variant: reference            # MinkUNet of the paper (21.7 M parameters)

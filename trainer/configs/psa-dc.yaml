@@ -1,16 +1,16 @@
 # PSA-DC: DepthContrast + LiDAR pattern augmentation + box regression. The paper pretrains nuScenes without LPA:
-# add --set lpa=off there (digest §1.6).
+# add --set lpa=off there.
 method: psa-dc
 backbone: reference
 lpa: single
 box_reg: on
 optim:
-  lr: 0.12               # digest §1.6
+  lr: 0.12               # peak lr of the PSA-SSL pretraining configs
   momentum: 0.9
   nesterov: true
   weight_decay: 0.0001   # on every parameter, BN included (as the reference)
   eta_min_ratio: 0.001   # cosine to lr/1000
-  schedule: per_iteration  # per_epoch = the reference script (digest §11.7)
+  schedule: per_iteration  # per_epoch = the reference script, which steps the cosine once per epoch
   grad_clip: 10
   epochs: 200            # main runs (30 for the sensitivity studies)
   batch_size: 16         # per rank: 16 x 2 GPUs = 32 as the paper

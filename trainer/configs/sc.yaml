@@ -1,14 +1,14 @@
-# SegContrast as PSA-SSL runs it (digest §1.5, §2): cluster max-pooling, tau 0.04, queue 65536, no box head, no LiDAR
+# SegContrast as PSA-SSL runs it: cluster max-pooling, tau 0.04, queue 65536, no box head, no LiDAR
 # pattern augmentation. psa-train --config trainer/configs/sc.yaml --dataset D --clusters C --boxes B --out RUN
 method: sc
 backbone: reference
 optim:
-  lr: 0.12               # digest §1.6
+  lr: 0.12               # peak lr of the PSA-SSL pretraining configs
   momentum: 0.9
   nesterov: true
   weight_decay: 0.0001   # on every parameter, BN included (as the reference)
   eta_min_ratio: 0.001   # cosine to lr/1000
-  schedule: per_iteration  # per_epoch = the reference script (digest §11.7)
+  schedule: per_iteration  # per_epoch = the reference script, which steps the cosine once per epoch
   grad_clip: 10
   epochs: 200            # main runs (30 for the sensitivity studies)
   batch_size: 16         # per rank: 16 x 2 GPUs = 32 as the paper

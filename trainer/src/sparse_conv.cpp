@@ -39,7 +39,7 @@ namespace psa::trainer {
 
 namespace {
 
-// Per-thread scratch memory that only grows: fresh pages cost about 10 us each to fault in on our VMs, so
+// Per-thread scratch memory that only grows: fresh pages cost about 10 us each to fault in (measured on a virtual machine), so
 // reusing them is what makes the gathers cheap.
 class Scratch {
  public:

@@ -1,5 +1,5 @@
 // psa-finetune: semantic-segmentation fine-tuning of a (pretrained or fresh) MinkUNet with a Linear head on a
-// low-label split (docs/finetune.md, digest §1.7).
+// low-label split (docs/finetune.md).
 #include <ATen/Context.h>
 #include <torch/nn/module.h>
 
@@ -34,9 +34,9 @@ namespace {
 struct FinetuneConfig {
   std::string model_variant = "reference";  // backbone when --pretrained none (minkunet_variant_names())
   std::string learning_map = "auto";        // semantickitti | nuscenes | waymo | auto (from the frame format)
-  std::vector<int> train_sequences = {0, 1, 2, 3, 4, 5, 6, 7, 9, 10};  // SemanticKITTI train (digest §1.7); [] = all
-  std::string voxel_rounding = "nearest";   // coordinate = round(xyz / voxel) as the reference (digest §1.3)
-  int split_interval = 0;                   // 0 = from the dataset and --labels-percent (digest §1.7)
+  std::vector<int> train_sequences = {0, 1, 2, 3, 4, 5, 6, 7, 9, 10};  // SemanticKITTI train (08 is val); [] = all
+  std::string voxel_rounding = "nearest";   // coordinate = round(xyz / voxel) as the reference voxeliser
+  int split_interval = 0;                   // 0 = from the dataset and --labels-percent (seg::label_interval)
   seg::SegDataParams data;
   seg::SegLossParams loss;
   seg::FinetuneParams train;
@@ -48,9 +48,9 @@ struct FinetuneConfig {
     p.add_choice("data.learning_map", &learning_map, {"auto", "semantickitti", "nuscenes", "waymo"},
                  "class table; auto = from the frame format");
     p.add("data.train_sequences", &train_sequences, "sequences fine-tuned on ([] = every frame)");
-    p.add("data.voxel_size", &data.voxel.voxel_size, "voxel edge, metres (digest §1.7: 0.1)");
+    p.add("data.voxel_size", &data.voxel.voxel_size, "voxel edge, metres (reference: 0.1)");
     p.add_choice("data.voxel_rounding", &voxel_rounding, {"nearest", "floor"}, "xyz / voxel_size -> integer");
-    p.add("data.max_points", &data.max_points, "points sampled per training frame (digest §1.7: 80000; 0 = all)");
+    p.add("data.max_points", &data.max_points, "points sampled per training frame (reference: 80000; 0 = all)");
     p.add("data.augment.enabled", &data.augment.enabled, "train-time flips, rotation, scaling");
     p.add("data.augment.flip_x_probability", &data.augment.flip_x_probability, "y -> -y probability (0.5)");
     p.add("data.augment.flip_y_probability", &data.augment.flip_y_probability, "x -> -x probability (0.5)");
@@ -58,12 +58,12 @@ struct FinetuneConfig {
     p.add("data.augment.scale_min", &data.augment.scale_min, "smallest scaling factor (0.95)");
     p.add("data.augment.scale_max", &data.augment.scale_max, "largest scaling factor (1.05)");
     p.add("split.interval", &split_interval, "labelled-frame interval; 0 = from dataset and --labels-percent");
-    p.add("loss.cross_entropy_weight", &loss.cross_entropy_weight, "CE weight (digest §1.7: 1)");
-    p.add("loss.lovasz_weight", &loss.lovasz_weight, "Lovasz-softmax weight (digest §1.7: 1)");
+    p.add("loss.cross_entropy_weight", &loss.cross_entropy_weight, "CE weight (reference: 1)");
+    p.add("loss.lovasz_weight", &loss.lovasz_weight, "Lovasz-softmax weight (reference: 1)");
     p.add("train.epochs", &train.epochs, "passes over the labelled split (1 %: 100, 5 %: 50)");
-    p.add("train.batch_size", &train.batch_size, "frames per step (digest §1.7: 16)");
+    p.add("train.batch_size", &train.batch_size, "frames per step (reference: 16)");
     p.add("train.max_steps", &train.max_steps, "stop after this many steps; 0 = epochs x steps per epoch");
-    p.add("train.lr", &train.sgd.lr, "peak learning rate (digest §1.7: 0.24)");
+    p.add("train.lr", &train.sgd.lr, "peak learning rate (reference: 0.24)");
     p.add("train.momentum", &train.sgd.momentum, "SGD momentum (0.9)");
     p.add("train.nesterov", &train.sgd.nesterov, "Nesterov momentum (true)");
     p.add("train.weight_decay", &train.sgd.weight_decay, "L2 weight decay (1e-4)");

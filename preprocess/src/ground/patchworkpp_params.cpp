@@ -56,7 +56,7 @@ PatchworkppParams patchworkpp_preset(const std::string& name) {
   PatchworkppParams p;
   if (name == "upstream") return p;
   if (name == "reference-code") {
-    // barzanisar/DepthContrast@clean utils/estimate_ground.py (digest §1.2); the sensor height is per dataset.
+    // PSA-SSL's values (barzanisar/DepthContrast@clean utils/estimate_ground.py); the sensor height is per dataset.
     p.num_lpr = 50;
     p.th_seeds = 0.5;
     p.min_range = 0.5;

@@ -1,3 +1,3 @@
-# The paper's sensitivity-study length (digest §1.6): 30 epochs instead of 200.
+# The paper's sensitivity-study length: 30 epochs instead of 200.
 optim:
   epochs: 30

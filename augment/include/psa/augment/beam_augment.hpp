@@ -1,7 +1,7 @@
 #pragma once
 // The random beam-pattern augmentation: draws a target sensor and a mounting height, then re-renders the scene
 // ("single"), or renders it into every sensor and pastes azimuth sectors of the other sensors' renderings over
-// the drawn one ("mixed", the paper's PolarMix variant, digest §1.4).
+// the drawn one ("mixed", the paper's PolarMix variant).
 #include <string>
 #include <vector>
 
@@ -13,7 +13,7 @@
 namespace psa::augment {
 
 struct BeamAugmentParams {
-  std::string sensors = "v32,v64,o64";     // target sensors, comma separated or a YAML list, any table name (§1.4)
+  std::string sensors = "v32,v64,o64";     // target sensors, comma separated or a YAML list, any sensor-table name
   std::vector<double> probabilities{0.6, 0.2, 0.2};       // draw weight per sensor (the paper's final configs)
   std::string mode = "single";            // single | mixed (the ablation prefers single)
   double mount_height_m = 1.73;           // base virtual mounting height above the ground, metres (reference)
@@ -21,7 +21,7 @@ struct BeamAugmentParams {
   double height_jitter_high_m = 0.02;     // upper end of the jitter, metres
   bool random_height = true;              // draw the jitter; false = exactly mount_height_m
   double source_height_m = 1.73;          // height of the sensor that recorded the scene (KITTI: 1.73 m)
-  std::string sampling = "centre";        // centre | corner (the reference's pixel-corner quirk, §11.5)
+  std::string sampling = "centre";        // centre | corner (the reference's pixel-corner quirk)
   std::string box_centres = "snap";       // snap (reference) | follow_points | keep; see BoxCentreMode
   int mixed_sectors = 5;                  // mixed mode: sectors replaced (reference: 5)
   double mixed_sector_min_deg = 10;       // mixed mode: sector width range, degrees (reference: 10-90)

@@ -1,5 +1,5 @@
 #pragma once
-// Beam-pattern re-rendering (LiDomAug-style, digest §1.4): the scene is projected into the range image of a
+// Beam-pattern re-rendering (LiDomAug-style, as PSA-SSL does it): the scene is projected into the range image of a
 // target sensor (H rings x W columns), the nearest point wins each pixel (a z-buffer; its intensity and cluster
 // id travel with it), and every filled pixel is projected back to one point at the pixel's angles and the
 // winner's range. Box centres go through the same mapping; sizes and headings are unchanged.
@@ -13,7 +13,7 @@ namespace psa::augment {
 
 enum class PixelSampling {
   centre,  // back-project at the target's beam elevation and the column centre (correct; default)
-  corner,  // the reference's quirk (digest §11.5): uniform rows over the nominal FoV, truncated indices,
+  corner,  // the reference code's quirk: uniform rows over the nominal FoV, truncated indices,
            // back-projection at each pixel's top/left grid angle
 };
 

@@ -8,7 +8,7 @@
 //     - {op: world_rotation, enabled: false}
 //
 // Every step also takes `probability` (applied with that chance, default 1) and `enabled` (default true).
-// configs/default.yaml (compiled in) is the reference order of digest §1.3.
+// configs/default.yaml (compiled in) is the order of the PSA-SSL reference loader's final pretraining config.
 #include <filesystem>
 #include <memory>
 #include <string>

@@ -1,5 +1,5 @@
 #pragma once
-// The two-view sampler of the pretraining loader (digest §1.3): both views start as the same scene, the
+// The two-view sampler of the PSA-SSL pretraining loader: both views start as the same scene, the
 // beam-pattern augmentation goes to one view chosen at random, then each view runs the view pipeline with its
 // own draws; the cluster ids present in both views are what the contrastive and regression losses use.
 #include <cstdint>

@@ -1,5 +1,5 @@
 #pragma once
-// The view augmentations of the pretraining pipeline (digest §1.3), each a function of (scene, params, rng) that
+// The view augmentations of the PSA-SSL pretraining pipeline, each a function of (scene, params, rng) that
 // edits the scene in place. Points of a cluster and its box are always transformed together.
 #include "psa/augment/random.hpp"
 #include "psa/augment/scene.hpp"

@@ -1,6 +1,6 @@
 #pragma once
-// Process-wide allocator setting for the long-running tools on our VMs (build notes: first-touch page faults
-// cost about 10-13 us per 4 KiB page here).
+// Process-wide allocator setting for the long-running tools: a first-touch page fault was measured at about
+// 10-13 us per 4 KiB page on a virtual machine, so re-faulting large working arrays every frame is expensive.
 namespace psa {
 
 // glibc hands large freed blocks back to the kernel (mmap above the dynamic threshold, trimming of the heap

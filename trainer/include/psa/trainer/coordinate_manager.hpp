@@ -17,7 +17,7 @@ namespace psa::trainer {
 enum class ComputeBackend {
   automatic,    // cpu_kernels for CPU tensors, tensor_ops on any other device
   cpu_kernels,  // hand-written gather/scatter on raw pointers with torch::mm for the GEMM (CPU only)
-  tensor_ops,   // index_select / mm / index_add_: device-agnostic, the CUDA path until issue 11 adds kernels
+  tensor_ops,   // index_select / mm / index_add_: device-agnostic; the CUDA path (there are no hand-written GPU kernels)
 };
 
 // The GEMM inside the CPU kernels.

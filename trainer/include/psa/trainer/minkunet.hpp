@@ -1,5 +1,5 @@
 #pragma once
-// MinkUNet (SPVNAS-style, as pretrained by PSA-SSL and SegContrast; digest §1.5): a stem of two 3^3 convs,
+// MinkUNet (SPVNAS-style, as pretrained by PSA-SSL and SegContrast): a stem of two 3^3 convs,
 // four down stages (2^3 stride-2 conv + residual blocks), four up stages (2^3 transposed conv, concatenated
 // skip, residual blocks) and one feature vector per input voxel. No convolution has a bias.
 #include <torch/nn/module.h>
@@ -15,8 +15,8 @@
 namespace psa::trainer {
 
 struct MinkUNetConfig {
-  int in_channels = 4;                                         // x, y, z, intensity per voxel (digest §1.5)
-  std::vector<int> widths = {32, 32, 64, 128, 256, 256, 128, 96, 96};  // stem, down 1-4, up 1-4 (digest §1.5)
+  int in_channels = 4;                                         // x, y, z, intensity per voxel (raw coordinates as features)
+  std::vector<int> widths = {32, 32, 64, 128, 256, 256, 128, 96, 96};  // stem, down 1-4, up 1-4 (the reference's cs)
   std::vector<int> blocks = {2, 2, 2, 2, 2, 2, 2, 2};          // residual blocks per down 1-4 and up 1-4 stage
   double bn_momentum = 0.1;                                    // BatchNorm1d default, as MinkowskiBatchNorm
   double bn_eps = 1e-5;                                        // BatchNorm1d default

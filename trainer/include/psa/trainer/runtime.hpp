@@ -1,5 +1,5 @@
 #pragma once
-// Process-wide settings for training and benchmark processes on our VMs (build notes §0, §2).
+// Process-wide settings for training and benchmark processes: freed-memory reuse and compute threads.
 #include "psa/common/memory.hpp"
 
 namespace psa::trainer {

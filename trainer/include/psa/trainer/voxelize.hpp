@@ -22,7 +22,7 @@ enum class VoxelReduction {
 };
 
 struct VoxelizeParams {
-  double voxel_size = 0.1;                             // edge length in metres; PSA pretrains on 0.1 m (digest §1.5)
+  double voxel_size = 0.1;                             // edge length in metres; PSA pretrains on 0.1 m (SegContrast: 0.05)
   VoxelRounding rounding = VoxelRounding::floor;       // how xyz / voxel_size becomes an integer
   VoxelReduction reduction = VoxelReduction::first_point;  // which features a voxel carries
   std::int64_t max_voxels = 0;                         // 0 = no cap; else keep a seeded random subset of this many
@@ -34,7 +34,7 @@ VoxelRounding parse_voxel_rounding(const std::string& name);
 VoxelReduction parse_voxel_reduction(const std::string& name);
 
 struct Voxelization {
-  static constexpr int kFeatureCount = 4;  // x, y, z (metres), intensity: the network input of digest §1.5
+  static constexpr int kFeatureCount = 4;  // x, y, z (metres), intensity: the MinkUNet input of PSA-SSL
 
   std::vector<std::int32_t> coordinates;     // 3 per voxel (x, y, z), rows in ascending (x, y, z) order
   std::vector<float> features;               // kFeatureCount per voxel

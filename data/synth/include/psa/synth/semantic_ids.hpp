@@ -1,5 +1,5 @@
 #pragma once
-// Raw SemanticKITTI class ids (semantic-kitti.yaml; digest §2) used by the synthetic scenes, and the class
+// Raw SemanticKITTI class ids (semantic-kitti-api's semantic-kitti.yaml) used by the synthetic scenes, and the class
 // groups the generator and its checks need.
 #include <cstdint>
 #include <string_view>

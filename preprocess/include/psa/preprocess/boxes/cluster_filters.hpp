@@ -1,5 +1,5 @@
 #pragma once
-// Common-sense cluster rejection (MODEST, You et al. 2022; PSA-SSL's is_valid_cluster, digest §1.2 and §5).
+// Common-sense cluster rejection (MODEST, You et al. 2022; PSA-SSL's filter_labels / is_valid_cluster).
 // Every cluster gets a verdict: "accepted" or the tag of the first test it fails, in this order:
 //   too_few_pts    fewer than min_points points
 //   vol_too_big    axis-aligned extent volume of the points above max_extent_volume
@@ -51,9 +51,9 @@ struct ClusterFilterParams {
 };
 
 // Named presets:
-//   "psa"    the PSA-SSL reference code's original filters (variant A, digest §1.2): 10 points, extent volume
-//            >= 0.1 m^3, floating / below_ground at 1.0 / 0.5 m, height >= 0.4 m
-//   "modest" MODEST's thresholds (digest §5), which the paper says it follows: 10 points, floating /
+//   "psa"    the PSA-SSL reference code's filters before its Oct 2024 "remove filtering" commit: 10 points,
+//            extent volume >= 0.1 m^3, floating / below_ground at 1.0 / 0.5 m, height >= 0.4 m
+//   "modest" MODEST's thresholds (generate_mask.yaml), which the paper says it follows: 10 points, floating /
 //            below_ground at 1.0 / 0.5 m, fitted box volume within [0.5, 120] m^3
 //   "none"   no rejection (only clusters without a single point are too_few_pts)
 // Unknown names throw psa::UsageError listing these.

@@ -1,7 +1,7 @@
 #pragma once
 // The ground height under a cluster, from the ground points of its cluster cache: the mean z of the k
 // ground points nearest (in 3-D) to the cluster's lowest point, as the PSA-SSL reference does with an
-// Open3D KD-tree (digest §1.2, k = 20). A local estimate follows slopes and kerbs that a single global plane
+// Open3D KD-tree (k = 20). A local estimate follows slopes and kerbs that a single global plane
 // (MODEST's RANSAC) does not.
 #include <cstdint>
 #include <memory>

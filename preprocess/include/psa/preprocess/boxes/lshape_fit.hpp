@@ -46,7 +46,7 @@ std::string tie_break_name(LShapeTieBreak t);  // "min-area" / "first"
 LShapeTieBreak parse_tie_break(const std::string& name);  // throws psa::UsageError listing the names
 
 struct LShapeParams {
-  LShapeCriterion criterion = LShapeCriterion::closeness;  // PSA-SSL reference fit_box (digest §1.2)
+  LShapeCriterion criterion = LShapeCriterion::closeness;  // PSA-SSL reference fit_box, method 'closeness_to_edge'
   double angle_step_deg = 0.1;  // degrees between tried orientations (reference 0.1; PythonRobotics 1.0)
   double d0 = 0.01;             // m, smallest distance the closeness criterion counts (reference 0.01)
   LShapeTieBreak tie_break = LShapeTieBreak::min_area;  // see LShapeTieBreak (reference: first)

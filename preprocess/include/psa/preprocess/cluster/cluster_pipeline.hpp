@@ -30,7 +30,7 @@ struct ClusterPipelineParams {
   std::string canonical_text();
 };
 
-// Per-dataset defaults where the reference code differs by dataset (digest §1.2): eps 0.25 / 0.3 / 0.2 and
+// Per-dataset defaults where the reference code and the paper differ by dataset: eps 0.25 / 0.3 / 0.2 and
 // sensor height 1.73 / 1.84 / 0 for SemanticKITTI-KITTI / nuScenes / Waymo, and nuScenes' 0-255 intensity
 // rescaled for RNR. Applied before configuration files and command-line options.
 void apply_dataset_defaults(ClusterPipelineParams& p, data::FrameFormat format);

@@ -17,7 +17,7 @@
 namespace psa::preprocess {
 
 struct HdbscanParams {
-  int min_cluster_size = 20;           // points; smallest cluster (PSA-SSL reference, digest §1.2)
+  int min_cluster_size = 20;           // points; smallest cluster (PSA-SSL reference, after SegContrast's HDBSCAN helper)
   int min_samples = 0;                 // neighbours for the core distance; 0 = min_cluster_size (library default)
   double cluster_selection_epsilon = 0.25;  // m; clusters born below this distance merge upwards (SemanticKITTI 0.25)
   std::string cluster_selection_method = "eom";  // 'eom' (excess of mass) or 'leaf'

@@ -1,6 +1,6 @@
 #pragma once
 // Parameters of Patchwork++ ground segmentation (Lee, Lim, Myung, IROS 2022).
-// Defaults are the upstream library's (url-kaist/patchwork-plusplus, digest §4 / §1.2 right-hand column).
+// Defaults are the upstream library's (url-kaist/patchwork-plusplus, include/patchwork/patchworkpp.h).
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -21,7 +21,7 @@ struct PatchworkppParams {
   double max_range = 80.0;          // m (xy); farther points are non-ground
   double min_range = 2.7;           // m (xy); nearer points (ego vehicle) are non-ground
   double uprightness_thr = 0.707;   // minimum plane normal z for a ground patch (cos 45 deg)
-  double rvpf_uprightness_margin = 0.0;  // R-VPF: vertical if n_z < uprightness_thr - margin (digest §4: margin 0)
+  double rvpf_uprightness_margin = 0.0;  // R-VPF: vertical if n_z < uprightness_thr - margin (upstream: margin 0)
   double adaptive_seed_selection_margin = -1.2;  // zone 0 skips points below margin * sensor_height for the LPR
   int num_zones = 4;                               // concentric zones
   std::vector<int> num_sectors_each_zone{16, 32, 54, 32};  // azimuth sectors per zone
@@ -39,7 +39,7 @@ struct PatchworkppParams {
   bool adapt_sensor_height = true;  // A-GLE replaces sensor_height by -(mean ring-0 elevation) after each frame
 
   // Optional RANSAC refinement of near ground among the non-ground points (the reference code's Waymo `refine`).
-  bool refine = false;                      // off by default (digest §1.2)
+  bool refine = false;                      // off by default; the reference code refines Waymo only (nuScenes: off)
   double refine_candidate_max_z = 0.5;      // m; candidates lie below this height above the nominal ground (z + sensor_height)
   double refine_candidate_x = 20.0;         // m, candidates |x| < this
   double refine_candidate_y = 10.0;         // m, candidates |y| < this
@@ -55,7 +55,7 @@ struct PatchworkppParams {
 };
 
 // Named presets: "upstream" (library defaults), "reference-code" (what the PSA-SSL code runs: num_lpr 50,
-// th_seeds 0.5, min_range 0.5; digest §1.2). Unknown name -> psa::UsageError listing the presets.
+// th_seeds 0.5, min_range 0.5 in utils/estimate_ground.py). Unknown name -> psa::UsageError listing the presets.
 PatchworkppParams patchworkpp_preset(const std::string& name);
 std::vector<std::string> patchworkpp_preset_names();
 

@@ -1,5 +1,5 @@
 #pragma once
-// RANSAC refinement of near ground (the PSA-SSL reference code's Waymo `refine` step, digest §1.2): fits
+// RANSAC refinement of near ground (the Waymo `refine` step of PSA-SSL's estimate_ground.py): fits
 // z = a x + b y + c to low non-ground points near the sensor and relabels points close to that plane as ground.
 #include <vector>
 

@@ -1,5 +1,5 @@
 #pragma once
-// Collate of the pretraining loader (reference sparse_moco_collator, digest §1.3): per scene, the clusters present
+// Collate of the pretraining loader (reference sparse_moco_collator): per scene, the clusters present
 // in the voxels of both views (after voxelisation and the voxel cap, so a cluster whose voxels were all capped out
 // is not present) become batch-wide segments, numbered in scene order, then by ascending cluster id.
 #include <vector>

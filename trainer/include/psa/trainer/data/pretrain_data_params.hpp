@@ -1,7 +1,7 @@
 #pragma once
 // Parameters of the pretraining data pipeline (docs/training.md (section "Data loader")): which frames, how the two views are drawn,
 // how they are voxelised, and what to do with frames whose caches are missing or stale. Defaults follow the
-// reference loader (digest §1.3) unless a field's comment says otherwise.
+// reference loader (prepare_data_pretrain) unless a field's comment says otherwise.
 #include <cstdint>
 #include <string>
 #include <utility>

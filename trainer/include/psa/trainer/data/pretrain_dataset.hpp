@@ -1,6 +1,6 @@
 #pragma once
 // The pretraining dataset: the frames of a dataset folder that have both preprocessing caches, and the sampler
-// that turns one of them into two augmented, voxelised views (digest §1.3). load() depends only on its arguments,
+// that turns one of them into two augmented, voxelised views. load() depends only on its arguments,
 // never on the calling thread or on earlier calls, so any number of loader threads give identical samples.
 #include <atomic>
 #include <cstdint>

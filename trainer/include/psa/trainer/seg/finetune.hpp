@@ -1,5 +1,5 @@
 #pragma once
-// The fine-tuning loop of digest §1.7 on the run-directory, checkpoint and log machinery of psa-train
+// The PSA-SSL segmentation fine-tuning loop on the run-directory, checkpoint and log machinery of psa-train
 // (train/*.hpp): SGD (Nesterov, lr 0.24, wd 1e-4) with the per-iteration cosine (floor 1e-5), gradient clip 10,
 // CE + Lovász on voxels of a batch of augmented labelled frames. The data order and every augmentation derive
 // from (seed, step), so a resumed run continues exactly where the checkpoint left off.
@@ -21,12 +21,12 @@
 namespace psa::trainer::seg {
 
 struct FinetuneParams {
-  int epochs = 100;                                 // passes over the labelled split (digest §1.7: 100 for 1 %, 50 for 5 %)
-  int batch_size = 16;                              // frames per step (digest §1.7: 8 per GPU x 2)
+  int epochs = 100;                                 // passes over the labelled split (the paper: 100 for 1 %, 50 for 5 %)
+  int batch_size = 16;                              // frames per step (reference: 8 per GPU x 2)
   std::int64_t max_steps = 0;                       // stop after this many steps; 0 = epochs x steps per epoch
-  train::SgdParams sgd{0.24, 0.9, true, 1e-4};      // digest §1.7
-  double eta_min_ratio = 1e-5;                      // cosine floor: (1 - 1e-5) * cos-term + 1e-5 (digest §1.7)
-  double grad_clip = 10;                            // max gradient L2 norm (digest §1.7); <= 0 disables
+  train::SgdParams sgd{0.24, 0.9, true, 1e-4};      // lr, momentum, Nesterov, wd of the reference fine-tuning
+  double eta_min_ratio = 1e-5;                      // cosine floor: (1 - 1e-5) * cos-term + 1e-5 (reference, per iteration)
+  double grad_clip = 10;                            // max gradient L2 norm (reference: 10); <= 0 disables
   std::uint64_t seed = 0;                           // data order, point sampling and augmentation
   std::int64_t checkpoint_every = 0;                // steps between checkpoints; 0 = at the end of every epoch
   int keep_checkpoints = 2;                         // step checkpoints kept besides last.ckpt

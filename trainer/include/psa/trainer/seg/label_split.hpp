@@ -1,5 +1,5 @@
 #pragma once
-// Low-label splits by a fixed frame interval (digest §1.7), so every method fine-tunes on the same frames:
+// Low-label splits by a fixed frame interval, as the PSA-SSL reference, so every method fine-tunes on the same frames:
 //   SemanticKITTI: every 100th frame = 1 %, every 20th = 5 % (interval = round(100 / percent))
 //   nuScenes:      every 100th = 1 %, every 20th = 5 % (the reference samples scenes; our frame lists carry no
 //                  scene, so frames are sampled: docs/finetune.md)

@@ -1,5 +1,5 @@
 #pragma once
-// Labelled frames as segmentation samples: training ids per point, the digest §1.7 input (0.1 m voxels, at most
+// Labelled frames as segmentation samples: training ids per point, the PSA-SSL fine-tuning input (0.1 m voxels, at most
 // 80000 sampled points) and train-time augmentation (world flip x/y, rotation about z, scaling). Plain C++
 // (no torch), so loader threads can build samples; the loss runs on voxels (each voxel takes the label of the
 // point whose features it carries) and evaluation carries voxel predictions back to every point.
@@ -15,16 +15,16 @@ namespace psa::trainer::seg {
 
 struct SegAugmentParams {
   bool enabled = true;              // train-time augmentation on/off (evaluation never augments)
-  double flip_x_probability = 0.5;  // y -> -y with this probability (digest §1.7: p 0.5)
-  double flip_y_probability = 0.5;  // x -> -x with this probability (digest §1.7: p 0.5)
-  double max_rotation_deg = 45;     // rotation about z by U(-max, max) degrees (digest §1.7: ±45°)
-  double scale_min = 0.95;          // uniform scaling factor U(min, max) (digest §1.7)
-  double scale_max = 1.05;          // digest §1.7
+  double flip_x_probability = 0.5;  // y -> -y with this probability (reference: p 0.5)
+  double flip_y_probability = 0.5;  // x -> -x with this probability (reference: p 0.5)
+  double max_rotation_deg = 45;     // rotation about z by U(-max, max) degrees (reference: ±45°)
+  double scale_min = 0.95;          // uniform scaling factor U(min, max) (reference: 0.95 to 1.05)
+  double scale_max = 1.05;          // reference: 1.05
 };
 
 struct SegDataParams {
-  VoxelizeParams voxel{0.1, VoxelRounding::nearest, VoxelReduction::first_point, 0, 0};  // 0.1 m, round (digest §1.3/§1.7)
-  std::int64_t max_points = 80000;  // training samples keep at most this many points, drawn at random (§1.7); 0 = all
+  VoxelizeParams voxel{0.1, VoxelRounding::nearest, VoxelReduction::first_point, 0, 0};  // 0.1 m, round, as the reference
+  std::int64_t max_points = 80000;  // training samples keep at most this many points, drawn at random, as the reference; 0 = all
   SegAugmentParams augment;         // training only
 };
 

@@ -1,5 +1,5 @@
 #pragma once
-// The fine-tuning loss of digest §1.7: cross-entropy + Lovász-softmax, both ignoring the ignore class, 1 : 1.
+// The PSA-SSL fine-tuning loss: cross-entropy + Lovász-softmax, both ignoring the ignore class, 1 : 1.
 // Lovász-softmax (Berman et al. 2018) is the convex surrogate of the per-class Jaccard loss: per class c present
 // in the labels, the errors |1[y = c] - p_c| are sorted in decreasing order and dotted with the gradient of the
 // Jaccard index along that order; the loss is the mean over present classes. Device-agnostic.
@@ -19,8 +19,8 @@ at::Tensor lovasz_grad(const at::Tensor& sorted_foreground);
 at::Tensor lovasz_softmax(const at::Tensor& probabilities, const at::Tensor& labels, std::int64_t ignore_index = 0);
 
 struct SegLossParams {
-  double cross_entropy_weight = 1.0;  // digest §1.7: CE and Lovász weighted 1 : 1
-  double lovasz_weight = 1.0;         // digest §1.7
+  double cross_entropy_weight = 1.0;  // CE and Lovász weighted 1 : 1, as the reference
+  double lovasz_weight = 1.0;         // reference: 1
   std::int64_t ignore_index = 0;      // training id never learned nor scored (0 = unlabeled / noise / UNDEFINED)
 };
 

@@ -1,5 +1,5 @@
 #pragma once
-// The segmentation network of digest §1.7: the MinkUNet backbone plus one Linear(96 -> C) head per voxel, and
+// The PSA-SSL segmentation network: the MinkUNet backbone plus one Linear(96 -> C) head per voxel, and
 // its versioned file, which carries everything psa-eval needs (backbone configuration, class count, dataset).
 //   format      "psa-ssl/segmodel" (string)
 //   version     kSegModelVersion (int); readers reject newer versions
@@ -21,7 +21,7 @@ inline constexpr std::int64_t kSegModelVersion = 1;
 
 struct SegModelConfig {
   MinkUNetConfig backbone;                // from the pretrained checkpoint, or the config when training from scratch
-  int num_classes = 20;                   // C incl. the ignore class: 20 SemanticKITTI, 17 nuScenes, 23 Waymo (§1.7)
+  int num_classes = 20;                   // C incl. the ignore class: 20 SemanticKITTI, 17 nuScenes, 23 Waymo
   std::string dataset = "semantickitti";  // learning-map name, so psa-eval maps ids and names the same way
 
   // Throws psa::UsageError for num_classes < 2 or an invalid backbone.

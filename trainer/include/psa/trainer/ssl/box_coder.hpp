@@ -1,6 +1,6 @@
 #pragma once
 // The 8-value box target code of PSA-SSL's box-regression head (PCDet PointResidualCoder with a mean-size
-// anchor, digest §1.5): each foreground voxel regresses its cluster's box relative to an anchor box of fixed
+// anchor): each foreground voxel regresses its cluster's box relative to an anchor box of fixed
 // size centred at the voxel.
 //   xt = (xg - xa) / d, yt = (yg - ya) / d, zt = (zg - za) / h_a      d = sqrt(l_a^2 + w_a^2)
 //   lt = ln(l_g / l_a), wt = ln(w_g / w_a), ht = ln(h_g / h_a)        sizes clamped to >= min_size first
@@ -12,7 +12,7 @@ namespace psa::trainer {
 inline constexpr int kBoxCodeSize = 8;  // x, y, z, log l, log w, log h, cos heading, sin heading
 
 struct BoxCoderParams {
-  double anchor_length = 1.0;  // anchor box l in metres; PSA's mean_size [[1, 1, 1]] (digest §1.5)
+  double anchor_length = 1.0;  // anchor box l in metres; PSA's mean_size [[1, 1, 1]]
   double anchor_width = 1.0;   // anchor box w in metres; same source
   double anchor_height = 1.0;  // anchor box h in metres; same source
   double min_size = 1e-5;      // box sizes are clamped to at least this (metres) before the log; PCDet's clamp

@@ -1,5 +1,5 @@
 #pragma once
-// PSA-SSL's box-regression head (PCDet PointHeadBox REG_FC [256, 256], digest §1.5): per voxel,
+// PSA-SSL's box-regression head (PCDet PointHeadBox REG_FC [256, 256]): per voxel,
 // Linear(in -> 256, no bias), SyncBN, ReLU, Linear(256 -> 256, no bias), SyncBN, ReLU, Linear(256 -> 8). The
 // model runs it on the voxel features of both views concatenated, so its batch norm sees 2B scenes.
 #include <ATen/core/Tensor.h>
@@ -18,8 +18,8 @@ class LinearImpl;
 namespace psa::trainer {
 
 struct BoxHeadConfig {
-  int in_channels = 96;      // backbone output width (MinkUNet widths.back(), digest §1.5)
-  int hidden = 256;          // both hidden layers: REG_FC [256, 256] (digest §1.5)
+  int in_channels = 96;      // backbone output width (MinkUNet widths.back())
+  int hidden = 256;          // both hidden layers: REG_FC [256, 256]
   int code_size = 8;         // kBoxCodeSize: x, y, z, log l, w, h, cos, sin
   double bn_momentum = 0.1;  // BatchNorm1d default (PCDet builds nn.BatchNorm1d with defaults)
   double bn_eps = 1e-5;      // BatchNorm1d default

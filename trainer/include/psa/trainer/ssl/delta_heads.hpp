@@ -1,5 +1,5 @@
 #pragma once
-// The "SC + delta scale / rotation" baseline heads (PSA pretext_heads/reg_heads.py, digest §1.8): from the
+// The "SC + delta scale / rotation" baseline heads (PSA pretext_heads/reg_heads.py): from the
 // concatenated query and key embeddings of a segment, one MLP predicts (cos, sin) of heading_q - heading_k and
 // one the length ratio l_q / l_k. Each MLP is Linear(2E -> 256), ReLU, Linear(256 -> 256), ReLU,
 // Linear(256 -> out): "[256, 256]" read as two hidden layers like the box head's REG_FC; no batch norm, because a
@@ -19,8 +19,8 @@ namespace psa::trainer {
 inline constexpr int kDeltaCodeSize = 3;  // cos(dh), sin(dh), l_q / l_k
 
 struct DeltaHeadsConfig {
-  int embedding = 128;  // per view; the heads see 2 x embedding (digest §1.8: 128 + 128)
-  int hidden = 256;     // both hidden layers of each MLP (digest §1.8: MLPs [256, 256])
+  int embedding = 128;  // per view; the heads see 2 x embedding (reference: 128 + 128)
+  int hidden = 256;     // both hidden layers of each MLP (reference: MLPs [256, 256])
 
   void validate() const;  // psa::UsageError naming the field
 };

@@ -1,6 +1,6 @@
 #pragma once
-// The PSA-SSL pretraining model (digest §1.5): a MoCo pair of MinkUNet encoders with projection heads, the
-// negative queue, and optionally the box-regression head (PSA-SC / PSA-DC) and the sc-delta heads (§1.8).
+// The PSA-SSL pretraining model: a MoCo pair of MinkUNet encoders with projection heads, the
+// negative queue, and optionally the box-regression head (PSA-SC / PSA-DC) and the sc-delta heads.
 // One training step is
 //   out = model->forward(batch, collectives);  out.loss.backward();  optimizer.step();
 //   model->after_step(out, collectives);       // EMA of the key encoder, then enqueue every rank's keys

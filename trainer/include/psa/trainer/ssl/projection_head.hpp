@@ -1,5 +1,5 @@
 #pragma once
-// The contrastive projection head (ProjectionSparseVoxHead, digest §1.5): dropout on the voxel features, max
+// The contrastive projection head (PCDet ProjectionSparseVoxHead): dropout on the voxel features, max
 // pooling per group (a cluster segment for SegContrast-style pooling, a scene for DepthContrast), then
 // Linear(in -> hidden), ReLU, Linear(hidden -> out). No batch norm; the output is not normalised (info_nce does).
 #include <ATen/core/Tensor.h>
@@ -16,10 +16,10 @@ class LinearImpl;
 namespace psa::trainer {
 
 struct ProjectionHeadConfig {
-  int in_channels = 96;   // backbone output width (digest §1.5)
-  int hidden = 128;       // mlp_dim [96, 128, 128] (digest §1.5)
-  int out_channels = 128; // embedding size (digest §1.5)
-  double dropout = 0.4;   // MinkowskiDropout p before pooling (digest §1.5)
+  int in_channels = 96;   // backbone output width (MinkUNet widths.back())
+  int hidden = 128;       // mlp_dim [96, 128, 128]
+  int out_channels = 128; // embedding size (reference: 128)
+  double dropout = 0.4;   // MinkowskiDropout p before pooling
 
   void validate() const;  // psa::UsageError naming the field
 };

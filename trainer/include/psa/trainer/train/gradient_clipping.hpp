@@ -1,5 +1,5 @@
 #pragma once
-// Gradient clipping by total L2 norm, as torch.nn.utils.clip_grad_norm_ in the reference (max norm 10, digest §1.5).
+// Gradient clipping by total L2 norm, as torch.nn.utils.clip_grad_norm_ in the reference (max norm 10 in tools/main_dist.py).
 #include <ATen/core/Tensor.h>
 
 #include <vector>

@@ -2,8 +2,8 @@
 // Cosine learning-rate annealing as a pure function of the step counter, so resuming a run restores the schedule
 // from the step alone (no scheduler object state to lose) and pretraining and fine-tuning share one formula:
 //   lr(t) = base_lr * (eta_min_ratio + (1 - eta_min_ratio) * (1 + cos(pi * t / T)) / 2)
-// Pretraining (digest §1.6): eta_min_ratio 1e-3 (eta_min = lr/1000), T = iters_per_epoch * epochs. Fine-tuning
-// (digest §1.7): eta_min_ratio 1e-5, which is exactly (1 - 1e-5) * cosine + 1e-5.
+// As the reference: pretraining eta_min_ratio 1e-3 (eta_min = lr/1000), T = iters_per_epoch * epochs; fine-tuning
+// eta_min_ratio 1e-5, which is exactly (1 - 1e-5) * cosine + 1e-5.
 #include <cstdint>
 #include <string>
 
@@ -11,7 +11,7 @@ namespace psa::trainer::train {
 
 enum class ScheduleStepping {
   per_iteration,  // t = the step: lr changes every iteration (our default for both stages)
-  per_epoch,      // t = epoch * iters_per_epoch: the reference pretraining script's stepping (digest §11.7)
+  per_epoch,      // t = epoch * iters_per_epoch: the reference pretraining script's stepping (lr constant within an epoch)
 };
 
 // Parses "per_iteration" / "per_epoch"; throws psa::UsageError listing both.
@@ -19,8 +19,8 @@ ScheduleStepping parse_schedule_stepping(const std::string& name);
 std::string to_string(ScheduleStepping stepping);
 
 struct CosineScheduleParams {
-  double base_lr = 0.12;                                      // peak learning rate (digest §1.6: 0.12 pretraining)
-  double eta_min_ratio = 1e-3;                                // final lr / base_lr (digest §1.6: eta_min = lr/1000)
+  double base_lr = 0.12;                                      // peak learning rate (reference pretraining: 0.12)
+  double eta_min_ratio = 1e-3;                                // final lr / base_lr (reference pretraining: eta_min = lr/1000)
   std::int64_t total_steps = 1;                               // T: optimiser steps of the whole run
   std::int64_t steps_per_epoch = 1;                           // iterations per epoch, for per_epoch stepping
   std::int64_t warmup_steps = 0;                              // linear ramp from 0 over this many steps (0 = none, as the reference)

@@ -1,7 +1,7 @@
 #pragma once
 // The resolved configuration of a psa-train run: method preset, backbone variant, ablation switches, model,
 // data, optimisation and run fields, bound to dotted YAML keys (docs/training.md lists them all):
-//   method: psa-sc            sc | dc | psa-sc | psa-dc | sc-delta  (PretrainModelConfig presets, digest §1.5/§1.8)
+//   method: psa-sc            sc | dc | psa-sc | psa-dc | sc-delta  (PretrainModelConfig presets)
 //   backbone: reference       reference | minkunet14 | tiny         (MinkUNetConfig variants)
 //   lpa: single               off | single | mixed: beam-pattern augmentation (alias of data.lidar_aug)
 //   box_reg: on               on | off: the PSA box-regression head (alias of model.box_regression)
@@ -23,12 +23,12 @@
 namespace psa::trainer::train {
 
 struct PretrainOptimization {
-  SgdParams sgd;                        // lr 0.12, momentum 0.9, Nesterov, wd 1e-4 (digest §1.6)
-  double eta_min_ratio = 1e-3;          // cosine floor = lr / 1000 (digest §1.6)
-  std::string schedule = "per_iteration";  // per_iteration (default) | per_epoch (the reference script, digest §11.7)
+  SgdParams sgd;                        // lr 0.12, momentum 0.9, Nesterov, wd 1e-4 (the reference pretraining configs)
+  double eta_min_ratio = 1e-3;          // cosine floor = lr / 1000 (reference)
+  std::string schedule = "per_iteration";  // per_iteration (default) | per_epoch (the reference script: once per epoch)
   std::int64_t warmup_steps = 0;        // linear warm-up steps (reference: none)
-  double grad_clip = 10;                // max gradient L2 norm (digest §1.5); <= 0 disables clipping
-  int epochs = 200;                     // passes over the dataset (digest §1.6: 200 main runs, 30 sensitivity)
+  double grad_clip = 10;                // max gradient L2 norm (reference: 10); <= 0 disables clipping
+  int epochs = 200;                     // passes over the dataset (the paper: 200 main runs, 30 sensitivity)
   std::int64_t batch_size = 8;          // scenes per step on each rank (reference configs: 8-16 per GPU)
   std::int64_t max_steps = 0;           // total optimiser steps; 0 = epochs x iters_per_epoch. The cosine spans it.
 

@@ -1,5 +1,5 @@
 #pragma once
-// The SGD optimiser of PSA-SSL and SegContrast (digest §1.6, §1.7): momentum with Nesterov and L2 weight decay.
+// The SGD optimiser of PSA-SSL and SegContrast: momentum with Nesterov and L2 weight decay.
 // Like the reference (torch.optim.SGD over model.parameters()), weight decay applies to every trainable tensor,
 // BatchNorm gamma/beta included; there is no no-decay parameter group.
 #include <ATen/core/Tensor.h>
@@ -15,10 +15,10 @@ class SGD;
 namespace psa::trainer::train {
 
 struct SgdParams {
-  double lr = 0.12;             // initial learning rate; the schedule overrides it every step (digest §1.6)
-  double momentum = 0.9;        // digest §1.6
-  bool nesterov = true;         // digest §1.6
-  double weight_decay = 1e-4;   // L2 on every parameter, BN included (digest §1.6)
+  double lr = 0.12;             // initial learning rate; the schedule overrides it every step (reference pretraining: 0.12)
+  double momentum = 0.9;        // reference: 0.9
+  bool nesterov = true;         // reference: Nesterov on
+  double weight_decay = 1e-4;   // L2 on every parameter, BN included (reference: 1e-4)
 
   // Throws psa::UsageError naming the field for negative or non-finite values, or Nesterov without momentum.
   void validate() const;
