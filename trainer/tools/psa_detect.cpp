@@ -15,6 +15,8 @@
 #include "psa/data/frame.hpp"
 #include "psa/trainer/checkpoint.hpp"
 #include "psa/trainer/det/detect_train.hpp"
+#include "psa/trainer/distributed/data_parallel.hpp"
+#include "psa/trainer/distributed/distributed_options.hpp"
 #include "psa/trainer/runtime.hpp"
 #include "psa/trainer/train/pretrain_loop.hpp"
 
@@ -43,6 +45,8 @@ int main(int argc, char** argv) {
   train->add_option("--pretrained", pretrained, "psa-train backbone.pt to start the backbone from, or none (random init)");
   train->add_flag("--resume", resume, "Continue the run in --out from its newest checkpoint");
   train->add_flag("--print-config", print_config, "Print the resolved configuration and exit");
+  psa::trainer::DistributedOptions distributed;
+  psa::trainer::add_distributed_options(*train, distributed);
   predict->add_option("--model", model_file, "A trained detector (RUN/model.pt)")->required();
   predict->add_option("--out", out, "Folder for the label_2 prediction files")->required();
 
@@ -87,7 +91,12 @@ int main(int argc, char** argv) {
       return 0;
     }
     const auto frames = det::discover_detection_frames(dataset, frames_file, /*need_labels=*/true);
-    psa::trainer::train::RunDirectory run(out, {resume, true});
+    // Data parallelism as in psa-train and psa-finetune (docs/distributed.md): rank 0 alone writes the run folder.
+    // The losses are normalised over every rank's frames, so the gradients are summed, not averaged.
+    psa::trainer::DataParallelParams parallel_params;
+    parallel_params.gradients.reduction = psa::trainer::GradientReduction::sum;
+    psa::trainer::DataParallel data_parallel(psa::trainer::resolve_distributed_options(distributed), parallel_params);
+    psa::trainer::train::RunDirectory run(out, {resume, data_parallel.is_writer()});
     if (const auto stored = run.stored_config(); stored && *stored != resolved)
       throw psa::UsageError("the run in " + out + " was started with another configuration (compare its config.yaml); use a new --out");
     run.write_config(resolved);
@@ -95,7 +104,12 @@ int main(int argc, char** argv) {
     det::DetectionModel model(cfg.model);
     if (pretrained != "none") det::load_pretrained_backbone(*model, pretrained);
     model->to(device);
-    const auto result = det::run_detection_training(*model, run, frames, cfg, psa::hash64(resolved), device, resume, common.quiet);
+    det::DetectHooks hooks;
+    hooks.model_ready = [&](det::DetectionModelImpl& m) { data_parallel.model_ready(m, m.parameters()); };
+    hooks.before_backward = [&] { data_parallel.before_backward(); };
+    hooks.after_backward = [&] { data_parallel.after_backward(); };
+    const auto result = det::run_detection_training(*model, run, frames, cfg, psa::hash64(resolved), device, resume, common.quiet,
+                                                    data_parallel.collectives(), hooks);
     psa::log::info("trained " + std::to_string(result.steps) + " steps" +
                    (result.resumed_from >= 0 ? " (resumed at " + std::to_string(result.resumed_from) + ")" : std::string()) + "; model in " +
                    run.export_file("model.pt").string());

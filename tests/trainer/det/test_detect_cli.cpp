@@ -147,6 +147,47 @@ TEST_F(DetectCli, PretrainedBackboneStaysFrozenDuringTheWarmUp) {
   EXPECT_TRUE(head_changed);
 }
 
+// Two ranks with one frame each train what one process trains with both: the losses are normalised over every
+// rank's frames and the gradients summed (the first step's loss and gradient norm agree to float rounding), the
+// backbone's batch norm is synchronised, and the later steps follow (Adam turns rounding-level gradient
+// differences into updates of the order of the learning rate, so they are compared more loosely). Without the
+// 2-D trunk (bev_layers 0), whose batch norm is per rank. And a frozen warm-up leaves a pretrained backbone
+// exactly as it was on two ranks too (the gradient reducer's zeros for frozen parameters must not reach AdamW).
+TEST_F(DetectCli, TwoRanksMatchOneProcessWithTheWholeBatch) {
+  const fs::path one = *tmp_ / "dp-one", two = *tmp_ / "dp-two";
+  const std::string common = "--set model.bev_layers=0 --set train.max_steps=4";
+  const auto two_ranks = [&](const fs::path& run, const std::string& extra, const std::string& rendezvous) {
+    const std::string rank = train(run, extra + " --set train.batch_size=1 --world-size 2 --dist-timeout 60 --rendezvous-file " +
+                                            (*tmp_ / rendezvous).string() + " --rank ");
+    return run_command("sh -c '" + rank + "0 & first=$!; " + rank + "1; second=$?; wait $first; exit $(( $? | second ))'");
+  };
+  auto r = run_command(train(one, common));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = two_ranks(two, common, "dp-rendezvous");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto a = train::JsonlLog::read(one / "log.jsonl"), b = train::JsonlLog::read(two / "log.jsonl");
+  ASSERT_EQ(a.size(), 4u);
+  ASSERT_EQ(b.size(), 4u);
+  const auto loss = [](const nlohmann::json& line) { return line["loss"].get<double>(); };
+  EXPECT_NEAR(loss(b[0]), loss(a[0]), 1e-4 * loss(a[0]));  // float32 sums over the heat maps in another order: 1.6e-5 measured
+  EXPECT_NEAR(b[0]["grad_norm"].get<double>(), a[0]["grad_norm"].get<double>(), 1e-4 * a[0]["grad_norm"].get<double>());
+  for (std::size_t i = 0; i < 4; ++i) {
+    EXPECT_NEAR(loss(b[i]), loss(a[i]), 2e-3 * loss(a[i])) << "step " << i + 1;
+    EXPECT_EQ(b[i]["frames"].get<int>(), 1);  // rank 0's own share
+    EXPECT_EQ(a[i]["frames"].get<int>(), 2);
+  }
+
+  at::manual_seed(12);
+  MinkUNet backbone(MinkUNetConfig::tiny());
+  const fs::path ckpt = *tmp_ / "dp-backbone.pt", frozen = *tmp_ / "dp-frozen";
+  save_checkpoint(*backbone, ckpt);
+  r = two_ranks(frozen, common + " --pretrained " + ckpt.string() + " --set train.warmup_steps=4", "dp-rendezvous-frozen");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  DetectionModel trained = load_detection_model(frozen / "model.pt");
+  const auto tp = trained->backbone()->named_parameters(), sp = backbone->named_parameters();
+  for (const auto& item : sp) EXPECT_TRUE(at::equal(item.value(), tp[item.key()])) << item.key();
+}
+
 TEST_F(DetectCli, BadInput) {
   // Usage: no sub-command, unknown key, missing dataset.
   EXPECT_EQ(run_command(tool("psa-detect")).exit_code, 2);

@@ -5,7 +5,10 @@
 #include <gtest/gtest.h>
 #include <torch/optim/adam.h>
 
+#include <unistd.h>
+
 #include <cmath>
+#include <filesystem>
 
 #include "psa/common/box_overlap.hpp"
 #include "psa/common/error.hpp"
@@ -96,6 +99,56 @@ TEST(DetectionModel, ShapesPriorAndHeadParameters) {
   bad = small_config();
   bad.classes = {"Car", "A,B"};
   EXPECT_THROW(DetectionModel{bad}, UsageError);
+}
+
+// With bev_geometry the heads see three more channels after the backbone's: each cell's highest z, minus its lowest
+// z, and its occupancy. A 1 x 1 regression head that copies those channels reads them back exactly.
+TEST(DetectionModel, GeometryChannelsCarryEachCellsHeights) {
+  at::manual_seed(2);
+  DetectionModelConfig c = small_config();
+  c.bev_layers = 0;  // heads straight on the BEV map
+  PointCloud cloud;
+  cloud.push_back(1.1F, 0.1F, -1.5F, 0.5F);  // cell (2, 20) at 0.4 m: z -1.5 and 0.25 (voxels 0.1 m apart)
+  cloud.push_back(1.1F, 0.1F, 0.25F, 0.5F);
+  cloud.push_back(5.0F, -3.0F, -0.5F, 0.5F);  // cell (12, 12): one voxel
+  const Voxelization v = voxelize(cloud, {});
+  const VoxelBatch batch = make_voxel_batch({&v}, at::TensorOptions().dtype(at::kFloat));
+  for (const bool geometry : {true, false}) {
+    c.bev_geometry = geometry;
+    DetectionModel model(c);
+    model->eval();
+    auto* regression = model->named_modules()["regression"]->as<torch::nn::Conv2dImpl>();
+    ASSERT_NE(regression, nullptr);
+    const std::int64_t features = model->backbone()->output_channels();
+    ASSERT_EQ(regression->weight.size(1), features + (geometry ? 3 : 0));
+    if (!geometry) continue;
+    {
+      at::NoGradGuard no_grad;
+      regression->weight.zero_();
+      regression->bias.zero_();
+      for (std::int64_t k = 0; k < 3; ++k) regression->weight[k][features + k][0][0] = 1;
+    }
+    const at::Tensor r = model->forward(batch).regression[0];
+    // Voxel features are the representative point's (x, y, z): the voxel's own z, not its centre.
+    EXPECT_FLOAT_EQ(r[0][2][20].item<float>(), 0.25F);
+    EXPECT_FLOAT_EQ(r[1][2][20].item<float>(), 1.5F);
+    EXPECT_FLOAT_EQ(r[2][2][20].item<float>(), 1.0F);
+    EXPECT_FLOAT_EQ(r[0][12][12].item<float>(), -0.5F);
+    EXPECT_FLOAT_EQ(r[1][12][12].item<float>(), 0.5F);
+    EXPECT_FLOAT_EQ(r[2][0][0].item<float>(), 0.0F);  // empty cell
+    EXPECT_FLOAT_EQ(r[0][0][0].item<float>(), 0.0F);
+  }
+  // The model file keeps the switch.
+  const auto dir = std::filesystem::temp_directory_path() / ("psa_det_geometry_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  for (const bool geometry : {true, false}) {
+    c.bev_geometry = geometry;
+    DetectionModel model(c);
+    save_detection_model(*model, dir / "model.pt");
+    EXPECT_EQ(read_detection_model_config(dir / "model.pt").bev_geometry, geometry);
+    EXPECT_EQ(load_detection_model(dir / "model.pt")->config(), c);
+  }
+  std::filesystem::remove_all(dir);
 }
 
 TEST(DetectionModel, LearnsToFindTheObjectsOfOneScene) {

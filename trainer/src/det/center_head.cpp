@@ -78,6 +78,11 @@ CenterTargets make_center_targets(const std::vector<GtObject>& objects, int clas
 }
 
 at::Tensor center_focal_loss(const at::Tensor& logits, const at::Tensor& target, double alpha, double beta) {
+  const FocalLossParts parts = center_focal_loss_parts(logits, target, alpha, beta);
+  return parts.sum / parts.centres.clamp_min(1.0);
+}
+
+FocalLossParts center_focal_loss_parts(const at::Tensor& logits, const at::Tensor& target, double alpha, double beta) {
   if (!logits.defined() || !target.defined() || logits.sizes() != target.sizes())
     throw Error("center focal loss needs equal shapes, got logits " + (logits.defined() ? c10::str(logits.sizes()) : std::string("undefined")) +
                 " and target " + (target.defined() ? c10::str(target.sizes()) : std::string("undefined")));
@@ -88,7 +93,7 @@ at::Tensor center_focal_loss(const at::Tensor& logits, const at::Tensor& target,
   const at::Tensor positive = t.eq(1.0).to(logits.options());
   const at::Tensor pos_loss = -(1 - p).pow(alpha) * log_p * positive;
   const at::Tensor neg_loss = -(1 - t).pow(beta) * p.pow(alpha) * log_not_p * (1 - positive);
-  return (pos_loss.sum() + neg_loss.sum()) / positive.sum().clamp_min(1.0);
+  return {pos_loss.sum() + neg_loss.sum(), positive.sum()};
 }
 
 at::Tensor center_regression_loss(const at::Tensor& prediction, const at::Tensor& index, const at::Tensor& target) {

@@ -67,15 +67,18 @@ GtDatabase build_gt_database(const std::vector<DetectionFrame>& frames, const De
   return database;
 }
 
-// The samples of one step: slots first.. of the epoch order, each with its own seeded generator (step, slot), which
-// drives the GT pasting (when `database` is given) and the augmentation.
-std::vector<DetectionSample> load_batch(const std::vector<DetectionFrame>& frames, const std::vector<std::size_t>& order, std::size_t first,
-                                        std::int64_t step, const DetectConfig& config, const GtDatabase* database) {
+// The samples of this rank's block of one step: slots first .. first + batch_size of the epoch order, each with its
+// own seeded generator (step, slot - global_first), which drives the GT pasting (when `database` is given) and the
+// augmentation, so a frame is augmented the same whichever rank loads it. A block past the end of a short last
+// batch wraps to the epoch's first frames, so every rank has frames for the collectives; one process never wraps.
+std::vector<DetectionSample> load_batch(const std::vector<DetectionFrame>& frames, const std::vector<std::size_t>& order, std::size_t global_first,
+                                        std::size_t first, std::int64_t step, const DetectConfig& config, const GtDatabase* database) {
   const std::size_t n = frames.size(), batch = static_cast<std::size_t>(config.train.batch_size);
+  const std::size_t last = first < n ? std::min(n, first + batch) : first + 1;
   std::vector<DetectionSample> samples;
-  for (std::size_t slot = first; slot < std::min(n, first + batch); ++slot) {
-    const DetectionFrame& f = frames[order[slot]];
-    augment::Rng rng(augment::mix_seed(augment::mix_seed(config.train.seed, static_cast<std::uint64_t>(step)), slot - first));
+  for (std::size_t slot = first; slot < last; ++slot) {
+    const DetectionFrame& f = frames[order[slot % n]];
+    augment::Rng rng(augment::mix_seed(augment::mix_seed(config.train.seed, static_cast<std::uint64_t>(step)), slot - global_first));
     try {
       PointCloud cloud = data::read_frame(f.ref).cloud;
       std::vector<data::GtBox> gt = read_frame_gt(f);
@@ -88,19 +91,28 @@ std::vector<DetectionSample> load_batch(const std::vector<DetectionFrame>& frame
   return samples;
 }
 
+// The sum of `value` over ranks (itself with one process).
+double sum_over_ranks(const Collectives& collectives, double value) {
+  if (collectives.world_size() == 1) return value;
+  return collectives.all_reduce_sum(at::full({1}, value, at::kDouble)).item<double>();
+}
+
 struct StepLosses {
   at::Tensor total, heatmap, regression;
   std::int64_t objects = 0;
 };
 
-// Focal loss over the batch's heat maps plus the weighted L1 at the centres, the latter a mean over the batch's
-// objects (each frame's mean times its object count).
+// Focal loss over the batch's heat maps plus the weighted L1 at the centres, each divided by its count over every
+// rank's frames (centres for the focal loss, objects for the L1), so the per-rank losses add up to the loss of the
+// whole global batch and the gradients are summed over ranks. One process: the batch's own counts.
 StepLosses detection_losses(const DetectionOutput& out, const std::vector<DetectionSample>& samples, const DetectTrainParams& p,
-                            const c10::Device& device) {
+                            const c10::Device& device, const Collectives& collectives) {
   StepLosses l;
   std::vector<at::Tensor> heatmaps;
   for (const DetectionSample& s : samples) heatmaps.push_back(s.targets.heatmap);
-  l.heatmap = center_focal_loss(out.logits, at::stack(heatmaps).to(device));
+  const FocalLossParts focal = center_focal_loss_parts(out.logits, at::stack(heatmaps).to(device));
+  const at::Tensor centres = collectives.world_size() == 1 ? focal.centres : collectives.all_reduce_sum(focal.centres.detach());
+  l.heatmap = focal.sum / centres.clamp_min(1.0);
   l.regression = at::zeros({}, out.regression.options());
   for (std::size_t b = 0; b < samples.size(); ++b) {
     const CenterTargets& t = samples[b].targets;
@@ -108,7 +120,8 @@ StepLosses detection_losses(const DetectionOutput& out, const std::vector<Detect
                                       static_cast<double>(t.index.size(0));
     l.objects += t.index.size(0);
   }
-  l.regression = l.regression / static_cast<double>(std::max<std::int64_t>(l.objects, 1));
+  const double objects = sum_over_ranks(collectives, static_cast<double>(l.objects));
+  l.regression = l.regression / std::max(objects, 1.0);
   l.total = l.heatmap + p.regression_weight * l.regression;
   return l;
 }
@@ -161,6 +174,7 @@ config::Params DetectConfig::params() {
   p.add_choice("model.backbone", &backbone, minkunet_variant_names(), "MinkUNet variant without --pretrained (with one: its own)");
   p.add("model.bev_channels", &model.bev_channels, "width of the 2-D BEV trunk (32)");
   p.add("model.bev_layers", &model.bev_layers, "3x3 conv layers of the BEV trunk (2)");
+  p.add("model.bev_geometry", &model.bev_geometry, "also give the trunk each cell's highest and lowest z and occupancy (true)");
   p.add("model.heatmap_prior", &model.heatmap_prior, "initial centre probability of the heat maps (0.1)");
   p.add("grid.x_min", &model.grid.x_min, "detection range, m (0)");
   p.add("grid.x_max", &model.grid.x_max, "detection range, m (70.4)");
@@ -267,11 +281,12 @@ void set_backbone_frozen(DetectionModelImpl& model, bool frozen) {
 
 DetectTrainResult run_detection_training(DetectionModelImpl& model, const train::RunDirectory& run, const std::vector<DetectionFrame>& frames,
                                          const DetectConfig& config, std::uint64_t config_hash, const c10::Device& device, bool resume,
-                                         bool quiet) {
+                                         bool quiet, const Collectives& collectives, const DetectHooks& hooks) {
   const DetectTrainParams& p = config.train;
   check_training_inputs(model, frames, config);
   const std::size_t n = frames.size();
-  const std::int64_t per_epoch = static_cast<std::int64_t>((n + static_cast<std::size_t>(p.batch_size) - 1) / static_cast<std::size_t>(p.batch_size));
+  const std::size_t global_batch = static_cast<std::size_t>(p.batch_size) * static_cast<std::size_t>(collectives.world_size());
+  const std::int64_t per_epoch = static_cast<std::int64_t>((n + global_batch - 1) / global_batch);
   const std::int64_t total = p.max_steps > 0 ? p.max_steps : per_epoch * p.epochs;
 
   torch::optim::AdamW optimizer(model.parameters(), torch::optim::AdamWOptions(p.lr).betas({p.beta1_high, p.beta2}).weight_decay(p.weight_decay));
@@ -287,6 +302,7 @@ DetectTrainResult run_detection_training(DetectionModelImpl& model, const train:
       result.resumed_from = start;
       log::info("resuming at step " + std::to_string(start) + " of " + std::to_string(total));
     }
+  if (hooks.model_ready) hooks.model_ready(model);
   std::optional<train::JsonlLog> log_file;
   if (run.writer()) log_file.emplace(run.log_file(), result.resumed_from >= 0 ? std::optional<std::int64_t>(start) : std::nullopt);
   const bool sampling = config.augment_enabled && config.gt_sampling.enabled;
@@ -304,18 +320,25 @@ DetectTrainResult run_detection_training(DetectionModelImpl& model, const train:
     const bool frozen = step < p.warmup_steps;
     set_backbone_frozen(model, frozen);
 
-    const std::size_t first = static_cast<std::size_t>(batch_in_epoch) * static_cast<std::size_t>(p.batch_size);
-    const std::vector<DetectionSample> samples = load_batch(frames, order, first, step, config, sampling ? &database : nullptr);
+    const std::size_t global_first = static_cast<std::size_t>(batch_in_epoch) * global_batch;
+    const std::size_t first = global_first + static_cast<std::size_t>(collectives.rank()) * static_cast<std::size_t>(p.batch_size);
+    const std::vector<DetectionSample> samples = load_batch(frames, order, global_first, first, step, config, sampling ? &database : nullptr);
     const double load_ms = ms_since(step_start);
     std::vector<const Voxelization*> voxels;
     for (const DetectionSample& s : samples) voxels.push_back(&s.voxels);
     const VoxelBatch batch = make_voxel_batch(voxels, float_options);
     optimizer.zero_grad();
-    const StepLosses loss = detection_losses(model.forward(batch), samples, p, device);
-    const double loss_value = loss.total.item<double>();
+    const StepLosses loss = detection_losses(model.forward(batch), samples, p, device, collectives);
+    // Every rank sees the global loss, so a non-finite one stops them all at the same step.
+    const double loss_value = sum_over_ranks(collectives, loss.total.item<double>());
     if (!std::isfinite(loss_value))
-      throw Error("non-finite loss at step " + std::to_string(step + 1) + "; lower train.lr", {"", frames[order[first]].ref.id});
+      throw Error("non-finite loss at step " + std::to_string(step + 1) + "; lower train.lr", {"", frames[order[first % n]].ref.id});
+    if (hooks.before_backward) hooks.before_backward();
     loss.total.backward();
+    if (hooks.after_backward) hooks.after_backward();
+    if (frozen)  // the gradient reducer writes zeros for parameters without a gradient; AdamW would decay those
+      for (at::Tensor& t : model.backbone()->parameters())
+        if (t.grad().defined()) t.mutable_grad() = at::Tensor();
     std::vector<at::Tensor> trained;
     for (const at::Tensor& t : model.parameters())
       if (t.requires_grad()) trained.push_back(t);
@@ -326,14 +349,18 @@ DetectTrainResult run_detection_training(DetectionModelImpl& model, const train:
     result.last_loss = loss_value;
 
     const std::int64_t done = step + 1;
-    if (log_file && (done % p.log_every == 0 || done == total))
+    const bool log_now = done % p.log_every == 0 || done == total;
+    // Collectives on every rank, so only at logging steps; the objects and frames are this rank's.
+    const double heatmap_value = log_now ? sum_over_ranks(collectives, loss.heatmap.item<double>()) : 0.0;
+    const double regression_value = log_now ? sum_over_ranks(collectives, loss.regression.item<double>()) : 0.0;
+    if (log_file && log_now)
       log_file->append({{"step", done},
                         {"epoch", epoch},
                         {"lr", lr},
                         {"beta1", beta1},
                         {"loss", loss_value},
-                        {"loss_heatmap", loss.heatmap.item<double>()},
-                        {"loss_regression", loss.regression.item<double>()},
+                        {"loss_heatmap", heatmap_value},
+                        {"loss_regression", regression_value},
                         {"grad_norm", grad_norm},
                         {"frozen_backbone", frozen},
                         {"frames", static_cast<std::int64_t>(samples.size())},

@@ -19,6 +19,8 @@ namespace psa::trainer::det {
 
 namespace {
 
+constexpr std::int64_t kBevGeometryChannels = 3;  // highest z, minus the lowest z, occupancy
+
 // libtorch 1.13 prints "index_reduce() is in beta" on first use; the operator is what we need (a differentiable
 // amax), so that one line is dropped and every other warning passes to the previous handler.
 class BetaWarningFilter : public c10::WarningHandler {
@@ -74,7 +76,7 @@ DetectionModelImpl::DetectionModelImpl(DetectionModelConfig config) : config_(st
   config_.validate();
   backbone_ = register_module("backbone", MinkUNet(config_.backbone));
   trunk_ = register_module("trunk", torch::nn::Sequential());
-  std::int64_t in = backbone_->output_channels();
+  std::int64_t in = backbone_->output_channels() + (config_.bev_geometry ? kBevGeometryChannels : 0);
   for (int k = 0; k < config_.bev_layers; ++k) {
     trunk_->push_back(torch::nn::Conv2d(torch::nn::Conv2dOptions(in, config_.bev_channels, 3).padding(1).bias(false)));
     trunk_->push_back(torch::nn::BatchNorm2d(config_.bev_channels));
@@ -97,7 +99,13 @@ DetectionOutput DetectionModelImpl::forward(const VoxelBatch& batch) {
     for (std::int64_t r = batch.row_offsets[static_cast<std::size_t>(b)]; r < batch.row_offsets[static_cast<std::size_t>(b + 1)]; ++r)
       frame_of[static_cast<std::size_t>(r)] = b;
   const at::Tensor frame_tensor = at::from_blob(frame_of.data(), {static_cast<std::int64_t>(frame_of.size())}, at::kLong).clone().to(input.device());
-  const at::Tensor bev = scatter_to_bev(voxel_features, input.slice(1, 0, 2), frame_tensor, frames, config_.grid);
+  at::Tensor bev = scatter_to_bev(voxel_features, input.slice(1, 0, 2), frame_tensor, frames, config_.grid);
+  if (config_.bev_geometry) {
+    // The cell maxima of (z, -z, 1): highest z, minus the lowest z, and 1 where the cell has a voxel (0 elsewhere).
+    const at::Tensor z = input.select(1, 2).detach().unsqueeze(1);
+    const at::Tensor geometry = scatter_to_bev(at::cat({z, -z, at::ones_like(z)}, 1), input.slice(1, 0, 2), frame_tensor, frames, config_.grid);
+    bev = at::cat({bev, geometry}, 1);
+  }
   const at::Tensor trunk = trunk_->is_empty() ? bev : trunk_->forward(bev);
   return {heatmap_->forward(trunk), regression_->forward(trunk)};
 }
@@ -131,6 +139,8 @@ DetectionModelConfig read_config(torch::serialize::InputArchive& archive, const 
     }
     c.bev_channels = static_cast<int>(value("bev_channels").toInt());
     c.bev_layers = static_cast<int>(value("bev_layers").toInt());
+    c10::IValue geometry;
+    c.bev_geometry = config.try_read("bev_geometry", geometry) && geometry.toInt() != 0;
     c.heatmap_prior = value("heatmap_prior").toDouble();
     c.grid.x_min = value("grid_x_min").toDouble();
     c.grid.x_max = value("grid_x_max").toDouble();
@@ -161,6 +171,7 @@ void save_detection_model(const DetectionModelImpl& model, const std::filesystem
   config.write("classes", c10::IValue(names));
   config.write("bev_channels", c10::IValue(static_cast<std::int64_t>(c.bev_channels)));
   config.write("bev_layers", c10::IValue(static_cast<std::int64_t>(c.bev_layers)));
+  config.write("bev_geometry", c10::IValue(static_cast<std::int64_t>(c.bev_geometry ? 1 : 0)));
   config.write("heatmap_prior", c10::IValue(c.heatmap_prior));
   config.write("grid_x_min", c10::IValue(c.grid.x_min));
   config.write("grid_x_max", c10::IValue(c.grid.x_max));

@@ -25,6 +25,7 @@ struct BevGrid {
   std::int64_t rows() const;  // cells along x
   std::int64_t cols() const;  // cells along y
   void validate() const;      // psa::UsageError naming the field
+  bool operator==(const BevGrid&) const = default;
 };
 
 struct CenterTargetParams {
@@ -56,6 +57,14 @@ CenterTargets make_center_targets(const std::vector<GtObject>& objects, int clas
 // same shape: -(1-p)^alpha log p at centres, -(1-t)^beta p^alpha log(1-p) elsewhere, summed and divided by the
 // number of centres (at least 1). alpha 2, beta 4.
 at::Tensor center_focal_loss(const at::Tensor& logits, const at::Tensor& target, double alpha = 2.0, double beta = 4.0);
+
+// The two halves of center_focal_loss: the summed penalty and the number of centres (target == 1), so that data-
+// parallel training can divide by the count over every rank's frames.
+struct FocalLossParts {
+  at::Tensor sum;      // scalar, differentiable in the logits
+  at::Tensor centres;  // scalar, float
+};
+FocalLossParts center_focal_loss_parts(const at::Tensor& logits, const at::Tensor& target, double alpha = 2.0, double beta = 4.0);
 
 // Sum of |prediction - target| at the centre cells, divided by the number of centres (at least 1). prediction
 // [kCenterRegression, H, W] for one frame; index and target from make_center_targets (on prediction's device).

@@ -8,6 +8,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -16,6 +17,7 @@
 #include "psa/data/dataset.hpp"
 #include "psa/data/gt_boxes.hpp"
 #include "psa/data/kitti_object.hpp"
+#include "psa/trainer/collectives.hpp"
 #include "psa/trainer/det/detection_model.hpp"
 #include "psa/trainer/det/detection_sample.hpp"
 #include "psa/trainer/det/gt_sampling.hpp"
@@ -91,11 +93,23 @@ struct DetectTrainResult {
   double last_loss = 0;
 };
 
+// DataParallel's call points (distributed/data_parallel.hpp); a single process leaves them empty.
+struct DetectHooks {
+  std::function<void(DetectionModelImpl&)> model_ready;  // after building and restoring, before the first step
+  std::function<void()> before_backward;
+  std::function<void()> after_backward;                  // gradients are summed over ranks when it returns
+};
+
 // Trains `model` (already on `device`) in `run`; resumes from the newest readable checkpoint when `resume` is set;
 // exports RUN/model.pt at the end. Throws psa::Error naming the frame for unreadable input or a non-finite loss.
+// With several ranks a step's global batch is world_size x batch_size frames of the epoch order and rank r trains
+// its r-th block, each frame augmented by its slot in the global batch; the losses are divided by counts over all
+// ranks, so `hooks` must sum the gradients (GradientReduction::sum). The backbone's batch norm is synchronised by
+// DataParallel; the 2-D trunk's uses each rank's own BEV maps (as DDP without SyncBatchNorm), so results equal one
+// process with the whole batch exactly only with model.bev_layers 0.
 DetectTrainResult run_detection_training(DetectionModelImpl& model, const train::RunDirectory& run, const std::vector<DetectionFrame>& frames,
                                          const DetectConfig& config, std::uint64_t config_hash, const c10::Device& device, bool resume,
-                                         bool quiet);
+                                         bool quiet, const Collectives& collectives = Collectives(), const DetectHooks& hooks = {});
 
 // Freezes (or unfreezes) the backbone: no gradients, and eval mode so its batch-norm statistics stay as they are.
 void set_backbone_frozen(DetectionModelImpl& model, bool frozen);

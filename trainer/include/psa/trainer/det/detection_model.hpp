@@ -1,7 +1,7 @@
 #pragma once
 // The detector: the MinkUNet backbone (randomly initialised or loaded from psa-train's backbone.pt), its per-voxel
-// features pooled into a bird's-eye-view map (each cell takes the element-wise maximum of the voxels above it), a
-// small 2-D convolution trunk, and the CenterPoint-style heads of center_head.hpp (a heat map per class and the
+// features pooled into a bird's-eye-view map (each cell takes the element-wise maximum of the voxels above it, plus
+// with bev_geometry the cell's highest and lowest voxel z and its occupancy), a small 2-D convolution trunk, and the CenterPoint-style heads of center_head.hpp (a heat map per class and the
 // 8 regression channels). The head is separate from the backbone so that another head (Part-A2-free) can follow.
 #include <ATen/core/Tensor.h>
 #include <torch/nn/module.h>
@@ -31,6 +31,8 @@ struct DetectionModelConfig {
   std::vector<std::string> classes = {"Car", "Pedestrian", "Cyclist"};  // KITTI type names, one heat map each
   int bev_channels = 32;                            // width of the 2-D trunk: 32 keeps prediction within 1.5x the backbone forward (bench_detect)
   int bev_layers = 2;                               // 3 x 3 conv + BN + ReLU layers of the 2-D trunk
+  bool bev_geometry = true;                         // also feed each cell's highest and lowest input z and its occupancy to the trunk:
+                                                    // the max-pooled features alone leave the box z 0.26 m off (median) on sloped ground
   double heatmap_prior = 0.1;                       // initial centre probability: bias -log((1 - p) / p) (CenterNet)
   BevGrid grid;                                     // the BEV map's range and cell
 
@@ -64,7 +66,7 @@ TORCH_MODULE(DetectionModel);
 
 // The model file psa-detect writes and reads (model.pt), a versioned libtorch archive:
 //   format "psa-ssl/detection-model", version 1; config/... backbone, classes (comma-separated), bev_channels,
-//   bev_layers, heatmap_prior, grid x_min x_max y_min y_max cell; model: the module's parameters and buffers.
+//   bev_layers, bev_geometry (0/1; absent in files written before it existed, which read as 0), heatmap_prior, grid x_min x_max y_min y_max cell; model: the module's parameters and buffers.
 void save_detection_model(const DetectionModelImpl& model, const std::filesystem::path& file);
 DetectionModelConfig read_detection_model_config(const std::filesystem::path& file);
 DetectionModel load_detection_model(const std::filesystem::path& file);
