@@ -33,7 +33,8 @@ find_package(CLI11 REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)
 if(NOT PSA_TRAINER_ONLY)
-# PCL's segmentation component otherwise drags in VTK, Qt and MPI (see build notes).
+# PCL 1.13's segmentation component needs features, which needs 2d, which optionally finds VTK 9.1, whose VTK::mpi
+# then fails to configure without MPI::MPI_C: with VTK disabled none of that is pulled in.
 set(CMAKE_DISABLE_FIND_PACKAGE_VTK TRUE)
 find_package(PCL 1.13 REQUIRED COMPONENTS common io kdtree search)
 # CGAL adds -frounding-math to its users: link it PRIVATE to the box-fitting code only.

@@ -1,6 +1,6 @@
 # psa_trainer: the sparse-convolution engine (coordinates, kernel maps, operators with autograd) and MinkUNet on
-# libtorch. It links only libtorch and psa_common (no PCL, CGAL or OpenCV), so the same sources build against a
-# CUDA libtorch. Torch headers are expensive (6-20 s per TU), so most TUs include single ATen operator headers and
+# libtorch. It links libtorch, psa_common, psa_data and psa_augment (none of which uses PCL, CGAL or OpenCV), so the
+# same sources build against a CUDA libtorch. Torch headers are expensive (6-20 s per TU), so most TUs include single ATen operator headers and
 # only the autograd/module TUs pull in the heavy ones.
 file(GLOB_RECURSE PSA_TRAINER_SOURCES CONFIGURE_DEPENDS src/*.cpp)
 add_library(psa_trainer STATIC ${PSA_TRAINER_SOURCES})
