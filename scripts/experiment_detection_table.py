@@ -1,6 +1,7 @@
 #!/usr/bin/env python3
 """Summarises scripts/experiment_detection.sh: KITTI AP R40 (moderate) per method and labelled split, mean +- sample
-standard deviation over the training seeds, from OUT/eval/NAME-SPLIT-sSEED/metrics.json (psa-eval --task detection).
+standard deviation over the training seeds, from OUT/eval/NAME-SPLIT-sSEED/metrics.json (psa-eval --task detection),
+and a second table of Welch's t-test of each method against scratch on the same split (two-sided p).
 
 Usage: scripts/experiment_detection_table.py OUT   (prints a Markdown table)
 """
@@ -10,15 +11,18 @@ import os
 import re
 import sys
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from experiment_table import welch  # noqa: E402  (the segmentation table's Welch test, same folder)
+
 # (column title, class, metric, overlap set): strict is IoU 0.7 for Car and 0.5 for Pedestrian/Cyclist, loose 0.5/0.25.
 COLUMNS = [
-    ("Car BEV 0.7", "Car", "bev", "strict"),
     ("Car 3D 0.7", "Car", "3d", "strict"),
+    ("Car BEV 0.7", "Car", "bev", "strict"),
     ("Car 3D 0.5", "Car", "3d", "loose"),
-    ("Ped. BEV 0.5", "Pedestrian", "bev", "strict"),
     ("Ped. 3D 0.5", "Pedestrian", "3d", "strict"),
-    ("Cyc. BEV 0.5", "Cyclist", "bev", "strict"),
+    ("Ped. 3D 0.25", "Pedestrian", "3d", "loose"),
     ("Cyc. 3D 0.5", "Cyclist", "3d", "strict"),
+    ("Cyc. 3D 0.25", "Cyclist", "3d", "loose"),
 ]
 RUN = re.compile(r"^(?P<name>.+)-(?P<split>all|\d+)-s(?P<seed>\d+)$")
 
@@ -68,6 +72,19 @@ def main():
         row = cells[(split, name)]
         label = "all" if split == "all" else f"{split} %"
         print(f"| {label} | {name} | {len(row['n'])} | " + " | ".join(mean_std(row.get(c[0], [])) for c in COLUMNS) + " |")
+    print("\nWelch's t-test against scratch on the same split: t and two-sided p (– where a side has fewer than 2 runs or no spread).\n")
+    print("| split | method | " + " | ".join(c[0] for c in COLUMNS) + " |")
+    print("|---|---|" + "---|" * len(COLUMNS))
+    for split, name in sorted(cells, key=lambda k: (order(k[0]), k[1])):
+        if name == "scratch" or (split, "scratch") not in cells:
+            continue
+        row, base = cells[(split, name)], cells[(split, "scratch")]
+        tests = []
+        for c in COLUMNS:
+            r = welch(row.get(c[0], []), base.get(c[0], []))
+            tests.append("–" if r is None else f"{r[0]:+.1f}, p={r[2]:.2g}")
+        label = "all" if split == "all" else f"{split} %"
+        print(f"| {label} | {name} | " + " | ".join(tests) + " |")
     return 0
 
 

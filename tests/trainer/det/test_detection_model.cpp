@@ -1,6 +1,6 @@
 // The detector's BEV pooling (hand values, gradients) and the whole model: shapes, the head prior, which parameters
-// the warm-up trains, and that it learns: 200 steps on one scene make it find the scene's car and pedestrian
-// (measured: the car at (8.00, 2.01), 4.39 x 1.90 m, score 0.83; the pedestrian at (12.00, -2.99), 0.60 x 0.61 m).
+// the warm-up trains, the geometry channels, and that it learns: 200 steps on one scene make it find the scene's car and
+// pedestrian (each with BEV IoU above 0.5).
 #include <ATen/ATen.h>
 #include <gtest/gtest.h>
 #include <torch/optim/adam.h>
