@@ -336,9 +336,6 @@ DetectTrainResult run_detection_training(DetectionModelImpl& model, const train:
     if (hooks.before_backward) hooks.before_backward();
     loss.total.backward();
     if (hooks.after_backward) hooks.after_backward();
-    if (frozen)  // the gradient reducer writes zeros for parameters without a gradient; AdamW would decay those
-      for (at::Tensor& t : model.backbone()->parameters())
-        if (t.grad().defined()) t.mutable_grad() = at::Tensor();
     std::vector<at::Tensor> trained;
     for (const at::Tensor& t : model.parameters())
       if (t.requires_grad()) trained.push_back(t);

@@ -186,6 +186,9 @@ void GradientAllReducer::synchronize() {
   }
   at::NoGradGuard no_grad;
   for (std::size_t p = 0; p < m.params.size(); ++p) {
+    // A parameter frozen since the reducer was built (requires_grad off, the same on every rank) keeps no gradient:
+    // an optimizer would treat the reduced zeros as one (AdamW's decoupled weight decay, momentum).
+    if (!m.params[p].requires_grad()) continue;
     at::Tensor& g = m.params[p].mutable_grad();
     if (g.defined())
       g.copy_(m.slot(p));

@@ -11,7 +11,9 @@
 // Per step:   reducer.prepare_for_backward();  loss.backward();  reducer.synchronize();  optimizer.step();
 // synchronize() also handles parameters that got no gradient this step (zeros are reduced for them, the same on
 // every rank) and writes the result into param.grad(), replacing what backward accumulated there, so call
-// zero_grad() every step (gradient accumulation over micro-batches is not supported).
+// zero_grad() every step (gradient accumulation over micro-batches is not supported). Parameters whose
+// requires_grad was switched off after construction (a frozen warm-up) take part in the reduction but get no
+// gradient written.
 #include <ATen/core/Tensor.h>
 
 #include <cstddef>
