@@ -99,13 +99,14 @@ DetectionOutput DetectionModelImpl::forward(const VoxelBatch& batch) {
     for (std::int64_t r = batch.row_offsets[static_cast<std::size_t>(b)]; r < batch.row_offsets[static_cast<std::size_t>(b + 1)]; ++r)
       frame_of[static_cast<std::size_t>(r)] = b;
   const at::Tensor frame_tensor = at::from_blob(frame_of.data(), {static_cast<std::int64_t>(frame_of.size())}, at::kLong).clone().to(input.device());
-  at::Tensor bev = scatter_to_bev(voxel_features, input.slice(1, 0, 2), frame_tensor, frames, config_.grid);
+  at::Tensor per_voxel = voxel_features;
   if (config_.bev_geometry) {
-    // The cell maxima of (z, -z, 1): highest z, minus the lowest z, and 1 where the cell has a voxel (0 elsewhere).
+    // Scattered with the features in one pass (the maximum is per column): the cell maxima of (z, -z, 1) are the
+    // highest z, minus the lowest z, and 1 where the cell has a voxel (0 elsewhere).
     const at::Tensor z = input.select(1, 2).detach().unsqueeze(1);
-    const at::Tensor geometry = scatter_to_bev(at::cat({z, -z, at::ones_like(z)}, 1), input.slice(1, 0, 2), frame_tensor, frames, config_.grid);
-    bev = at::cat({bev, geometry}, 1);
+    per_voxel = at::cat({voxel_features, z, -z, at::ones_like(z)}, 1);
   }
+  const at::Tensor bev = scatter_to_bev(per_voxel, input.slice(1, 0, 2), frame_tensor, frames, config_.grid);
   const at::Tensor trunk = trunk_->is_empty() ? bev : trunk_->forward(bev);
   return {heatmap_->forward(trunk), regression_->forward(trunk)};
 }
