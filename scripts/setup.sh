@@ -19,6 +19,7 @@ PACKAGES=(
   libxxhash-dev            # cache checksums (BSD-2-Clause)
   libtbb-dev               # parallel loops (Apache-2.0)
   libjemalloc2             # optional allocator for training runs
+  python3-torch            # tests only: torch.load of psa-export's files (BSD-3-Clause)
 )
 
 SUDO=""

@@ -19,6 +19,6 @@ add_executable(bench_sparse_conv bench/bench_sparse_conv.cpp)
 target_link_libraries(bench_sparse_conv PRIVATE psa_trainer)
 
 # Tool main()s and their benchmarks, one .cmake fragment per area.
-foreach(fragment pretrain finetune detect distributed)
+foreach(fragment pretrain finetune detect distributed interop)
   include(${CMAKE_CURRENT_SOURCE_DIR}/tools/${fragment}.cmake OPTIONAL)
 endforeach()

@@ -14,7 +14,7 @@ target_include_directories(test_trainer_conv PRIVATE ${PROJECT_SOURCE_DIR}/train
 psa_add_torch_test(test_trainer_model SOURCES test_minkunet.cpp LIBS psa_trainer)
 
 # Sub-areas (each with its own CMakeLists.txt).
-foreach(sub ssl data train seg det distributed)
+foreach(sub ssl data train seg det distributed interop)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
     add_subdirectory(${sub})
   endif()

@@ -6,6 +6,7 @@
 
 #include "psa/common/atomic_file.hpp"
 #include "psa/common/error.hpp"
+#include "psa/trainer/interop/python_checkpoint.hpp"
 #include "archive_format.hpp"
 
 namespace psa::trainer {
@@ -21,6 +22,10 @@ MinkUNetConfig read_config(torch::serialize::InputArchive& archive, const std::f
   return archive::read_backbone_config(config, file, kWhat);
 }
 
+bool is_torch_save(const std::filesystem::path& file) {
+  return interop::checkpoint_file_kind(file) == interop::CheckpointFileKind::torch_save;
+}
+
 }  // namespace
 
 void save_checkpoint(const MinkUNetImpl& model, const std::filesystem::path& file) {
@@ -33,11 +38,16 @@ void save_checkpoint(const MinkUNetImpl& model, const std::filesystem::path& fil
 }
 
 MinkUNetConfig read_checkpoint_config(const std::filesystem::path& file) {
+  if (is_torch_save(file)) return interop::read_python_checkpoint(file).layout.config;
   torch::serialize::InputArchive archive = archive::open(file, kFormat, kCheckpointVersion, kWhat);
   return read_config(archive, file);
 }
 
 void load_checkpoint(MinkUNetImpl& model, const std::filesystem::path& file) {
+  if (is_torch_save(file)) {
+    interop::load_python_checkpoint(model, interop::read_python_checkpoint(file), file, interop::VoxelAxes::xyz);
+    return;
+  }
   torch::serialize::InputArchive archive = archive::open(file, kFormat, kCheckpointVersion, kWhat);
   const MinkUNetConfig stored = read_config(archive, file);
   if (!(stored == model.config()))

@@ -42,7 +42,7 @@ int main(int argc, char** argv) {
     sub->fallthrough();  // --config, --set, -q and the other common options may follow the sub-command
   }
   train->add_option("--out", out, "Run folder")->required();
-  train->add_option("--pretrained", pretrained, "psa-train backbone.pt to start the backbone from, or none (random init)");
+  train->add_option("--pretrained", pretrained, "psa-train backbone.pt (or a torch.save state_dict, docs/interop.md) to start the backbone from, or none (random init)");
   train->add_flag("--resume", resume, "Continue the run in --out from its newest checkpoint");
   train->add_flag("--print-config", print_config, "Print the resolved configuration and exit");
   psa::trainer::DistributedOptions distributed;

@@ -88,7 +88,7 @@ int main(int argc, char** argv) {
   bool resume = false, print_config = false;
   int threads = 0;
   app.add_option("--dataset", dataset, "Labelled dataset (SemanticKITTI layout, nuScenes, Waymo; docs/datasets.md)")->required();
-  app.add_option("--pretrained", pretrained, "MinkUNet checkpoint (psa-train's backbone.pt) or 'none' for scratch")->required();
+  app.add_option("--pretrained", pretrained, "MinkUNet checkpoint (psa-train's backbone.pt, or a torch.save state_dict: docs/interop.md) or 'none' for scratch")->required();
   app.add_option("--labels-percent", labels_percent, "Share of labelled frames, (0, 100] (1 and 5 in the paper)");
   app.add_option("--out", out, "Run folder (config.yaml, label_split.txt, log.jsonl, checkpoints/, model.pt)")->required();
   app.add_flag("--resume", resume, "Continue the run in --out from its newest checkpoint");

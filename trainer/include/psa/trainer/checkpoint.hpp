@@ -7,6 +7,9 @@
 //                (stem1/conv/weight, down1_block1/conv1/bn/running_mean, ...)
 // Loading into a model with a different configuration fails naming both, so fine-tuning starts from exactly
 // the pretrained network.
+// The readers also take a state_dict written by Python's torch.save or by psa-export, in the MinkowskiEngine
+// (reference) or native layout, bare or wrapped, with any key prefix (interop/minkunet_layout.hpp): its
+// configuration comes from the tensor shapes, its kernels are read as trained on (x, y, z) voxel coordinates.
 #include <cstdint>
 #include <filesystem>
 
