@@ -9,6 +9,8 @@
 #include "psa/common/atomic_file.hpp"
 #include "psa/common/error.hpp"
 #include "psa/trainer/checkpoint.hpp"
+#include "psa/trainer/interop/minkunet_layout.hpp"
+#include "psa/trainer/interop/torch_save.hpp"
 #include "psa/trainer/det/detect_train.hpp"
 #include "psa/trainer/train/jsonl_log.hpp"
 #include "test_support.hpp"
@@ -128,18 +130,24 @@ TEST_F(DetectCli, PretrainedBackboneStaysFrozenDuringTheWarmUp) {
     for (auto& b : backbone->named_buffers())
       if (b.key().find("running_mean") != std::string::npos) b.value().uniform_(-0.5, 0.5);
   }
-  const fs::path ckpt = *tmp_ / "backbone.pt", run = *tmp_ / "frozen";
+  const fs::path ckpt = *tmp_ / "backbone.pt", pth = *tmp_ / "backbone_minkowski.pth";
   save_checkpoint(*backbone, ckpt);
-  const auto r = run_command(train(run, "--pretrained " + ckpt.string() + " --set train.warmup_steps=6"));
-  ASSERT_EQ(r.exit_code, 0) << r.err;
-  DetectionModel trained = load_detection_model(run / "model.pt");
-  const MinkUNet stored = load_minkunet(ckpt);
-  // Every backbone tensor, parameters and buffers, is the checkpoint's, bit for bit; the head did train.
-  const auto tp = trained->backbone()->named_parameters(), sp = stored->named_parameters();
-  ASSERT_EQ(tp.size(), sp.size());
-  for (const auto& item : sp) EXPECT_TRUE(at::equal(item.value(), tp[item.key()])) << item.key();
-  const auto tb = trained->backbone()->named_buffers(), sb = stored->named_buffers();
-  for (const auto& item : sb) EXPECT_TRUE(at::equal(item.value(), tb[item.key()])) << item.key();
+  // The same backbone as a Python state_dict in the reference layout (psa-export's output) starts the same run.
+  psa::trainer::interop::write_torch_save_state_dict(psa::trainer::interop::export_minkunet(*backbone, {}), "model", pth);
+  DetectionModel trained{nullptr};
+  for (const fs::path& file : {pth, ckpt}) {
+    const fs::path run = *tmp_ / ("frozen_" + file.extension().string().substr(1));
+    const auto r = run_command(train(run, "--pretrained " + file.string() + " --set train.warmup_steps=6"));
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    trained = load_detection_model(run / "model.pt");
+    const MinkUNet stored = load_minkunet(ckpt);
+    // Every backbone tensor, parameters and buffers, is the checkpoint's, bit for bit; the head did train.
+    const auto tp = trained->backbone()->named_parameters(), sp = stored->named_parameters();
+    ASSERT_EQ(tp.size(), sp.size());
+    for (const auto& item : sp) EXPECT_TRUE(at::equal(item.value(), tp[item.key()])) << item.key() << " from " << file;
+    const auto tb = trained->backbone()->named_buffers(), sb = stored->named_buffers();
+    for (const auto& item : sb) EXPECT_TRUE(at::equal(item.value(), tb[item.key()])) << item.key() << " from " << file;
+  }
   DetectionModel fresh(trained->config());
   bool head_changed = false;
   const auto fresh_head = fresh->head_parameters(), trained_head = trained->head_parameters();
