@@ -111,322 +111,400 @@ __attribute__((target("avx512f"))) void mst_scan_leaf_avx512(const MstLanes& q, 
 #pragma GCC diagnostic pop
 #endif
 
-}  // namespace
+// Boruvka's algorithm on the complete mutual-reachability graph of the tree's points, in tree slots and squared
+// weights: every round finds each component's lightest edge to another component and joins along them.
+class BoruvkaMst {
+ public:
+  BoruvkaMst(const KdTree3& tree, const std::vector<double>& core2, std::vector<std::uint32_t>& knn_id, int k,
+             const HdbscanParams& params, HdbscanResult& stats)
+      : nodes_(tree.nodes()), X_(tree.x()), Y_(tree.y()), Z_(tree.z()), core2_(core2),
+        core2f_(core2.begin(), core2.end()), knn_id_(knn_id), k_(static_cast<std::uint32_t>(k)),
+        points_(static_cast<std::uint32_t>(core2.size())), approximate_(params.approximate_mst), stats_(stats),
+        uf_(points_), component_(points_), node_component_(nodes_.size()), best_(points_), lower_(core2),
+        open_neighbours_(points_, k_), node_min_lower_(nodes_.size()), stale_bound_(nodes_.size(), kInf) {
+#ifdef PSA_HAVE_AVX512_MST
+    simd_ = params.simd && KdTree3::avx512_available();
+#endif
+    compute_node_min_core();
+    leaf_of_.resize(points_);
+    for (std::size_t node = 0; node < nodes_.size(); ++node)
+      if (nodes_[node].leaf())
+        for (std::uint32_t i = nodes_[node].begin; i < nodes_[node].end; ++i) leaf_of_[i] = static_cast<std::int32_t>(node);
+  }
 
-HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& params) {
-  params.validate();
+  std::vector<MstEdge> run() {
+    std::vector<MstEdge> edges;
+    edges.reserve(points_ - 1);
+    std::uint32_t components = points_;
+    bool bounds_reset = false;
+    while (components > 1) {
+      ++stats_.boruvka_rounds;
+      label_components();
+      bound_from_neighbour_lists();
+      compute_node_min_lower();
+      search_query_tree();
+      if (approximate_) keep_stale_bounds();
+      const std::uint32_t added = join_components(edges);
+      components -= added;
+      if (added == 0 && approximate_ && !bounds_reset) {
+        std::fill(stale_bound_.begin(), stale_bound_.end(), kInf);
+        bounds_reset = true;
+        continue;
+      }
+      if (added == 0) throw Error("internal error: Boruvka made no progress");
+      bounds_reset = false;
+    }
+    return edges;
+  }
+
+ private:
+  // Per node, the smallest squared core distance below it (children have larger ids than parents).
+  void compute_node_min_core() {
+    node_min_core_.assign(nodes_.size(), kInf);
+    for (std::size_t node = nodes_.size(); node-- > 0;) {
+      const auto& nd = nodes_[node];
+      if (nd.leaf()) {
+        for (std::uint32_t i = nd.begin; i < nd.end; ++i) node_min_core_[node] = std::min(node_min_core_[node], core2_[i]);
+      } else {
+        node_min_core_[node] = std::min(node_min_core_[nd.left], node_min_core_[nd.right]);
+      }
+    }
+  }
+
+  // Each point's component, each node's component when all its points share one (else -1, so that queries from
+  // that component can skip the node), and no candidate edge yet.
+  void label_components() {
+    for (std::uint32_t q = 0; q < points_; ++q) component_[q] = uf_.find(q);
+    for (std::size_t node = nodes_.size(); node-- > 0;) {
+      const auto& nd = nodes_[node];
+      if (nd.leaf()) {
+        std::int64_t shared = component_[nd.begin];
+        for (std::uint32_t i = nd.begin + 1; i < nd.end && shared >= 0; ++i)
+          if (component_[i] != shared) shared = -1;
+        node_component_[node] = shared;
+      } else {
+        node_component_[node] = node_component_[nd.left] == node_component_[nd.right] ? node_component_[nd.left] : -1;
+      }
+    }
+    for (std::uint32_t q = 0; q < points_; ++q) best_[q] = Candidate{};
+  }
+
+  // Cheap first bounds from the k-nearest-neighbour lists. A kNN edge (q, r) weighs max(core q, core r): its
+  // length is at most core q, the k-th distance. So q's best one is its open neighbour of smallest core
+  // distance. Neighbours found in q's own component stay there for good, so they are dropped from q's list
+  // (a branch-free compaction: which ones go is unpredictable) and later rounds only look at the few left.
+  // Every edge at q weighs at least core(q): once the component's bound is there, q has nothing to offer
+  // (its list is then cleaned in a later round).
+  void bound_from_neighbour_lists() {
+    for (std::uint32_t q = 0; q < points_; ++q) {
+      Candidate& best = best_[component_[q]];
+      const double core_q = core2_[q];
+      if (!(best.w > core_q)) continue;
+      const std::uint32_t own = component_[q];
+      std::uint32_t* neighbours = &knn_id_[std::size_t{q} * k_];
+      const std::uint32_t open = open_neighbours_[q];
+      std::uint32_t kept = 0, best_neighbour = 0;
+      double best_core = kInf;
+      for (std::uint32_t j = 0; j < open; ++j) {
+        const std::uint32_t r = neighbours[j];
+        const bool outside = component_[r] != own;
+        neighbours[kept] = r;
+        kept += outside;
+        const double core_r = outside ? core2_[r] : kInf;
+        const bool better = core_r < best_core;
+        best_core = better ? core_r : best_core;
+        best_neighbour = better ? r : best_neighbour;
+      }
+      open_neighbours_[q] = kept;
+      const double w = std::max(core_q, best_core);
+      if (w < best.w) best = {w, q, best_neighbour};
+    }
+  }
+
+  // Per node, the smallest lower bound of its points.
+  void compute_node_min_lower() {
+    for (std::size_t node = nodes_.size(); node-- > 0;) {
+      const auto& nd = nodes_[node];
+      if (nd.leaf()) {
+        double smallest = kInf;
+        for (std::uint32_t i = nd.begin; i < nd.end; ++i) smallest = std::min(smallest, lower_[i]);
+        node_min_lower_[node] = smallest;
+      } else {
+        node_min_lower_[node] = std::min(node_min_lower_[nd.left], node_min_lower_[nd.right]);
+      }
+    }
+  }
+
+  // Edges from query point q to the points of `nd` outside q's component `c`, into `best`.
+  void scan_points(std::uint32_t q, const KdTree3::Node& nd, std::uint32_t c, Candidate& best) const {
+    const double qx = X_[q], qy = Y_[q], qz = Z_[q];
+    for (std::uint32_t i = nd.begin; i < nd.end; ++i) {
+      if (component_[i] == c) continue;
+      const double w = std::max({core2_[q], core2_[i], squared_distance(qx, qy, qz, X_[i], Y_[i], Z_[i])});
+      if (w < best.w) best = {w, q, i};
+    }
+  }
+
+  // Walks the tree as a query tree. A subtree of one component c is dropped when the smallest lower bound of its
+  // points, or the absence of any other-component node within best[c] of its box, proves that none of its points
+  // has an edge lighter than best[c]: interior parts of large components go at once. Leaves in tree order (left
+  // first), as the bounds tighten along it.
+  void search_query_tree() {
+    query_stack_.clear();
+    query_stack_.push_back(0);
+    while (!query_stack_.empty()) {
+      const std::int32_t id = query_stack_.back();
+      query_stack_.pop_back();
+      const auto& nd = nodes_[id];
+      if (!nd.leaf()) {
+        if (node_component_[id] >= 0 && !subtree_may_improve(id, static_cast<std::uint32_t>(node_component_[id]))) continue;
+        query_stack_.push_back(nd.right);
+        query_stack_.push_back(nd.left);
+        continue;
+      }
+      // `cap` is +inf except in the approximate mode, where it is the leaf's stale bound from earlier rounds.
+      const double cap = approximate_ ? stale_bound_[id] : kInf;
+      if (node_component_[id] < 0) {
+        for (std::uint32_t q = nd.begin; q < nd.end; ++q) search_from_point(q, cap);
+      } else {
+        search_from_leaf(id, cap);
+      }
+    }
+  }
+
+  // Whether any point of subtree `query_node` (all of component c) could have an edge lighter than best[c].
+  bool subtree_may_improve(std::int32_t query_node, std::uint32_t c) {
+    const auto& query = nodes_[query_node];
+    const double bound = best_[c].w, query_lower = node_min_lower_[query_node];
+    if (query_lower >= bound) return false;
+    probe_.clear();
+    probe_.push_back(0);
+    while (!probe_.empty()) {
+      const std::int32_t id = probe_.back();
+      probe_.pop_back();
+      if (node_component_[id] == c) continue;
+      const auto& nd = nodes_[id];
+      if (std::max({query_lower, node_min_core_[id], KdTree3::box_box_dist2(nd, query)}) >= bound) continue;
+      if (nd.leaf()) return true;
+      probe_.push_back(nd.right);
+      probe_.push_back(nd.left);
+    }
+    return false;
+  }
+
+  // One point's search, for leaves whose points belong to several components. Starts at q's own leaf and
+  // climbs, searching each sibling subtree; stops once the ball of the current bound around q lies inside the
+  // ancestor's box (nothing outside it can be lighter). Nearby edges are found first, so the bound shrinks
+  // before the far parts of the tree are looked at.
+  void search_from_point(std::uint32_t q, double cap) {
+    const std::uint32_t c = component_[q];
+    Candidate& best = best_[c];
+    if (lower_[q] >= std::min(best.w, cap)) return;  // every edge at q weighs at least core(q) and lower[q]
+    ++stats_.boruvka_searches;
+    const double qx = X_[q], qy = Y_[q], qz = Z_[q];
+    const std::int32_t leaf = leaf_of_[q];
+    if (node_component_[leaf] != c) scan_points(q, nodes_[leaf], c, best);
+    climb_from_leaf(
+        nodes_, leaf, KdTree3::float_box(qx, qy, qz), climb_stack_,
+        [&](const KdTree3::Node& ancestor) {
+          const double inner = KdTree3::inner_dist(ancestor, qx, qy, qz);
+          return inner * inner >= std::min(best.w, cap);
+        },
+        [&](std::int32_t id, float box) {
+          if (node_component_[id] == c) return true;
+          // Float box distances are pruned against the bound widened by their error margin.
+          const double bound = std::min(best.w, cap);
+          return std::max(lower_[q], node_min_core_[id]) >= bound || box > KdTree3::float_bound(bound);
+        },
+        [&](std::int32_t id) {
+          scan_points(q, nodes_[id], c, best);
+          return false;
+        });
+    lower_[q] = std::max(lower_[q], std::min(best.w, cap));
+  }
+
+  // A leaf whose points all belong to one component searches for all of them at once: one climb with the leaf's
+  // box and the smallest lower bound of its active points prunes whole subtrees for every one of them. (The
+  // leaf itself is all component c.)
+  void search_from_leaf(std::int32_t leaf_id, double cap) {
+    const auto& leaf = nodes_[leaf_id];
+    const auto c = static_cast<std::uint32_t>(node_component_[leaf_id]);
+    Candidate& best = best_[c];
+    active_.clear();
+    double leaf_lower = kInf;
+    for (std::uint32_t q = leaf.begin; q < leaf.end; ++q)
+      if (lower_[q] < std::min(best.w, cap)) active_.push_back(q), leaf_lower = std::min(leaf_lower, lower_[q]);
+    if (active_.empty()) return;
+    stats_.boruvka_searches += active_.size();
+    const bool lanes = load_lanes(c);
+    climb_from_leaf(
+        nodes_, leaf_id, KdTree3::float_box(leaf), climb_stack_,
+        [&](const KdTree3::Node& ancestor) {
+          const double bound = std::min(best.w, cap);
+          for (const std::uint32_t q : active_) {
+            const double inner = KdTree3::inner_dist(ancestor, X_[q], Y_[q], Z_[q]);
+            if (inner * inner < bound) return false;
+          }
+          return true;
+        },
+        [&](std::int32_t id, float box) {
+          if (node_component_[id] == c) return true;
+          const double bound = std::min(best.w, cap);
+          return std::max(leaf_lower, node_min_core_[id]) >= bound || box > KdTree3::float_bound(bound);
+        },
+        [&](std::int32_t id) {
+          scan_for_active(id, c, cap, lanes, best);
+          return false;
+        });
+    for (std::uint32_t q : active_) lower_[q] = std::max(lower_[q], std::min(best.w, cap));
+  }
+
+  // The active queries of one leaf against the points of node `id`.
+  void scan_for_active(std::int32_t id, std::uint32_t c, double cap, [[maybe_unused]] bool lanes, Candidate& best) {
+    const auto& nd = nodes_[id];
+#ifdef PSA_HAVE_AVX512_MST
+    if (lanes) {
+      mst_scan_leaf_avx512(lanes_, X_.data(), Y_.data(), Z_.data(), core2f_.data(), core2_.data(), component_.data(),
+                           nd.begin, nd.end, best);
+      return;
+    }
+#endif
+    for (std::uint32_t q : active_) {
+      if (std::max({lower_[q], node_min_core_[id], KdTree3::box_dist2(nd, X_[q], Y_[q], Z_[q])}) >= std::min(best.w, cap)) continue;
+      scan_points(q, nd, c, best);
+    }
+  }
+
+  // Loads the active queries into the SIMD lanes when the AVX-512 scan applies. It checks every active query
+  // against every point (the scalar scan skips queries by their bounds), so it is used in the exact mode only,
+  // where that cannot change the result.
+  bool load_lanes([[maybe_unused]] std::uint32_t c) {
+#ifdef PSA_HAVE_AVX512_MST
+    if (!(simd_ && !approximate_ && active_.size() <= 16)) return false;
+    lanes_.count = static_cast<std::uint32_t>(active_.size()), lanes_.component = c;
+    for (std::uint32_t a = 0; a < lanes_.count; ++a) {
+      const std::uint32_t q = active_[a];
+      lanes_.x[a] = X_[q], lanes_.y[a] = Y_[q], lanes_.z[a] = Z_[q], lanes_.core[a] = core2f_[q];
+      lanes_.slot[a] = q;
+    }
+    for (std::uint32_t a = lanes_.count; a < 16; ++a) lanes_.x[a] = lanes_.y[a] = lanes_.z[a] = lanes_.core[a] = 0;
+    return true;
+#else
+    return false;
+#endif
+  }
+
+  // The hdbscan library's approx_min_span_tree: a leaf's bound (the largest candidate weight of its points'
+  // components) is kept into the next rounds, where it can prune the true lightest edge of a merged component;
+  // bounds are reset only when a round joins nothing.
+  void keep_stale_bounds() {
+    for (std::size_t node = 0; node < nodes_.size(); ++node) {
+      if (!nodes_[node].leaf()) continue;
+      double largest = 0;
+      for (std::uint32_t q = nodes_[node].begin; q < nodes_[node].end; ++q) largest = std::max(largest, best_[component_[q]].w);
+      stale_bound_[node] = std::min(stale_bound_[node], largest);
+    }
+  }
+
+  // Joins every component along its lightest edge; the number of edges added.
+  std::uint32_t join_components(std::vector<MstEdge>& edges) {
+    std::uint32_t added = 0;
+    for (std::uint32_t c = 0; c < points_; ++c) {
+      if (component_[c] != c || best_[c].w == kInf) continue;
+      if (uf_.unite(best_[c].a, best_[c].b)) {
+        edges.push_back({best_[c].a, best_[c].b, best_[c].w});
+        ++added;
+      }
+    }
+    return added;
+  }
+
+  const std::vector<KdTree3::Node>& nodes_;
+  const std::vector<float>&X_, &Y_, &Z_;  // tree-slot coordinates
+  const std::vector<double>& core2_;     // squared core distance per tree slot
+  const std::vector<float> core2f_;      // float copies, for the SIMD scans' prefilter
+  std::vector<std::uint32_t>& knn_id_;   // k neighbours per slot; each list compacted to its open entries first
+  const std::uint32_t k_, points_;
+  const bool approximate_;
+  HdbscanResult& stats_;
+  bool simd_ = false;
+
+  UnionFind uf_;
+  std::vector<std::uint32_t> component_;      // per slot, this round
+  std::vector<std::int64_t> node_component_;  // per node: the component of all its points, or -1
+  std::vector<Candidate> best_;               // per component root: its lightest edge found so far
+  // lower_[q]: a lower bound on q's lightest edge to another component. A search bounded by B either finds
+  // q's exact minimum (< B) or proves it is >= B; components only grow, so the bound stays valid in later
+  // rounds and lets most interior points skip their search entirely.
+  std::vector<double> lower_;
+  std::vector<std::uint32_t> open_neighbours_;  // per slot: kNN entries still outside its component (listed first)
+  std::vector<double> node_min_core_, node_min_lower_;
+  std::vector<double> stale_bound_;  // approximate mode only: per leaf, the bound from past rounds
+  std::vector<std::int32_t> leaf_of_;  // per slot: its leaf
+  std::vector<std::uint32_t> active_;  // the queries of the leaf being searched
+  NodeStack probe_, query_stack_;
+  DistanceNodeStack climb_stack_;
+#ifdef PSA_HAVE_AVX512_MST
+  MstLanes lanes_;
+#endif
+};
+
+void check_input(const float* xyz, std::size_t n) {
   for (std::size_t i = 0; i < 3 * n; ++i)
     if (!std::isfinite(xyz[i]))
       throw Error("HDBSCAN input point " + std::to_string(i / 3) + " has a non-finite coordinate (NaN/Inf rows must "
                   "be removed before clustering)");
   if (n >= std::numeric_limits<std::uint32_t>::max()) throw Error("too many points for HDBSCAN: " + std::to_string(n));
-  HdbscanResult res;
-  res.labels.assign(n, -1);
-  res.core_distance.assign(n, 0.0);
-  if (n == 0) return res;
-  const auto N = static_cast<std::uint32_t>(n);
+}
 
-  // 1. Core distances: k = min_samples other points, i.e. min_samples + 1 with the point itself.
-  auto t0 = Clock::now();
-  KdTree3 tree(xyz, N, static_cast<std::uint32_t>(params.leaf_size));
-  const int K = static_cast<int>(std::min<std::size_t>(params.effective_min_samples() + 1, n));
-  std::vector<double> core2;  // squared core distance per tree slot
-  std::vector<std::uint32_t> knn_id;
-  tree.all_knn_ids(K, core2, knn_id, params.simd ? KdTree3::KnnKernel::automatic : KdTree3::KnnKernel::portable);
-  res.ms_knn = ms_since(t0);
-
-  // 2. Boruvka on the complete mutual-reachability graph.
-  t0 = Clock::now();
-  const auto& nodes = tree.nodes();
-  const auto& X = tree.x();
-  const auto& Y = tree.y();
-  const auto& Z = tree.z();
-  std::vector<double> node_min_core(nodes.size(), kInf);
-  for (std::size_t k = nodes.size(); k-- > 0;) {  // children have larger ids than parents
-    const auto& nd = nodes[k];
-    if (nd.leaf()) {
-      for (std::uint32_t i = nd.begin; i < nd.end; ++i) node_min_core[k] = std::min(node_min_core[k], core2[i]);
-    } else {
-      node_min_core[k] = std::min(node_min_core[nd.left], node_min_core[nd.right]);
-    }
-  }
-  // Float copies of the squared core distances, for the SIMD leaf scans' prefilter.
-  std::vector<float> core2f(core2.begin(), core2.end());
-#ifdef PSA_HAVE_AVX512_MST
-  const bool simd_mst = params.simd && KdTree3::avx512_available();
-  MstLanes mst_lanes;
-#endif
-  std::vector<std::int32_t> leaf_of(N);  // per tree slot: its leaf
-  for (std::size_t k = 0; k < nodes.size(); ++k)
-    if (nodes[k].leaf())
-      for (std::uint32_t i = nodes[k].begin; i < nodes[k].end; ++i) leaf_of[i] = static_cast<std::int32_t>(k);
-  UnionFind uf(N);
-  std::vector<std::uint32_t> comp(N);
-  std::vector<std::int64_t> node_comp(nodes.size());
-  std::vector<Candidate> best(N);
-  // lower[q]: a lower bound on q's lightest edge to another component. A search bounded by B either finds
-  // q's exact minimum (< B) or proves it is >= B; components only grow, so the bound stays valid in later
-  // rounds and lets most interior points skip their search entirely.
-  std::vector<double> lower(core2);
-  std::vector<std::uint32_t> open_neighbours(N, static_cast<std::uint32_t>(K));  // per point: kNN entries still
-                                                                                // outside its component (first)
-  NodeStack probe, query_stack;
-  DistanceNodeStack fstack;
-  std::vector<double> node_min_lower(nodes.size());  // per node: smallest lower[] of its points
-  const bool approximate = params.approximate_mst;
-  std::vector<double> stale_bound(nodes.size(), kInf);  // approximate mode only: per leaf, bound from past rounds
-  bool bounds_reset = false;
-  std::vector<MstEdge> edges;
-  edges.reserve(N - 1);
-  std::uint32_t components = N;
-  while (components > 1) {
-    ++res.boruvka_rounds;
-    for (std::uint32_t q = 0; q < N; ++q) comp[q] = uf.find(q);
-    // A node whose points all share one component can be skipped by queries from that component.
-    for (std::size_t k = nodes.size(); k-- > 0;) {
-      const auto& nd = nodes[k];
-      if (nd.leaf()) {
-        std::int64_t c = comp[nd.begin];
-        for (std::uint32_t i = nd.begin + 1; i < nd.end && c >= 0; ++i)
-          if (comp[i] != c) c = -1;
-        node_comp[k] = c;
-      } else {
-        node_comp[k] = node_comp[nd.left] == node_comp[nd.right] ? node_comp[nd.left] : -1;
-      }
-    }
-    for (std::uint32_t q = 0; q < N; ++q) best[q] = Candidate{};
-    // Cheap first bounds from the k-nearest-neighbour lists. A kNN edge (q, r) weighs max(core q, core r): its
-    // length is at most core q, the k-th distance. So q's best one is its open neighbour of smallest core
-    // distance. Neighbours found in q's own component stay there for good, so they are dropped from q's list
-    // (a branch-free compaction: which ones go is unpredictable) and later rounds only look at the few left.
-    // Every edge at q weighs at least core(q): once the component's bound is there, q has nothing to offer
-    // (its list is then cleaned in a later round).
-    for (std::uint32_t q = 0; q < N; ++q) {
-      Candidate& bc = best[comp[q]];
-      const double cq = core2[q];
-      if (!(bc.w > cq)) continue;
-      const std::uint32_t own = comp[q];
-      std::uint32_t* ids = &knn_id[std::size_t{q} * K];
-      const std::uint32_t m = open_neighbours[q];
-      std::uint32_t kept = 0, best_r = 0;
-      double best_core = kInf;
-      for (std::uint32_t j = 0; j < m; ++j) {
-        const std::uint32_t r = ids[j];
-        const bool open = comp[r] != own;
-        ids[kept] = r;
-        kept += open;
-        const double cr = open ? core2[r] : kInf;
-        const bool better = cr < best_core;
-        best_core = better ? cr : best_core;
-        best_r = better ? r : best_r;
-      }
-      open_neighbours[q] = kept;
-      const double w = std::max(cq, best_core);
-      if (w < bc.w) bc = {w, q, best_r};
-    }
-    // Per-point search, used for leaves whose points belong to several components.
-    // `cap` is +inf except in the approximate mode, where it is the query leaf's stale bound from earlier rounds.
-    auto search_point = [&](std::uint32_t q, double cap) {
-      const std::uint32_t c = comp[q];
-      Candidate& bc = best[c];
-      if (lower[q] >= std::min(bc.w, cap)) return;  // every edge at q weighs at least core(q) and lower[q]
-      ++res.boruvka_searches;
-      const double qx = X[q], qy = Y[q], qz = Z[q];
-      auto scan_leaf = [&](const KdTree3::Node& nd) {
-        for (std::uint32_t i = nd.begin; i < nd.end; ++i) {
-          if (comp[i] == c) continue;
-          const double w = std::max({core2[q], core2[i], squared_distance(qx, qy, qz, X[i], Y[i], Z[i])});
-          if (w < bc.w) bc = {w, q, i};
-        }
-      };
-      // Start at q's own leaf and climb, searching each sibling subtree; stop once the ball of the current
-      // bound around q lies inside the ancestor's box (nothing outside it can be lighter). Nearby edges are
-      // found first, so the bound shrinks before the far parts of the tree are looked at.
-      const std::int32_t leaf = leaf_of[q];
-      if (node_comp[leaf] != c) scan_leaf(nodes[leaf]);
-      const KdTree3::FloatBox qbox = KdTree3::float_box(X[q], Y[q], Z[q]);
-      climb_from_leaf(
-          nodes, leaf, qbox, fstack,
-          [&](const KdTree3::Node& A) {
-            const double in = KdTree3::inner_dist(A, qx, qy, qz);
-            return in * in >= std::min(bc.w, cap);
-          },
-          [&](std::int32_t id, float box) {
-            if (node_comp[id] == c) return true;
-            // Float box distances are pruned against the bound widened by their error margin.
-            const double B = std::min(bc.w, cap);
-            return std::max(lower[q], node_min_core[id]) >= B || box > KdTree3::float_bound(B);
-          },
-          [&](std::int32_t id) {
-            scan_leaf(nodes[id]);
-            return false;
-          });
-      lower[q] = std::max(lower[q], std::min(bc.w, cap));
-    };
-    // Whole query subtrees are skipped first: a subtree of one component c is dropped when the smallest lower
-    // bound of its points, or the absence of any other-component node within best[c] of its box, proves that
-    // none of its points has an edge lighter than best[c]. Interior parts of large components go at once.
-    for (std::size_t k = nodes.size(); k-- > 0;) {
-      const auto& nd = nodes[k];
-      if (nd.leaf()) {
-        double m = kInf;
-        for (std::uint32_t i = nd.begin; i < nd.end; ++i) m = std::min(m, lower[i]);
-        node_min_lower[k] = m;
-      } else {
-        node_min_lower[k] = std::min(node_min_lower[nd.left], node_min_lower[nd.right]);
-      }
-    }
-    auto may_improve = [&](std::int32_t qn, std::uint32_t c) {
-      const auto& Q = nodes[qn];
-      const double bound = best[c].w, q_lb = node_min_lower[qn];
-      if (q_lb >= bound) return false;
-      probe.clear();
-      probe.push_back(0);
-      while (!probe.empty()) {
-        const std::int32_t id = probe.back();
-        probe.pop_back();
-        if (node_comp[id] == c) continue;
-        const auto& nd = nodes[id];
-        if (std::max({q_lb, node_min_core[id], KdTree3::box_box_dist2(nd, Q)}) >= bound) continue;
-        if (nd.leaf()) return true;
-        probe.push_back(nd.right);
-        probe.push_back(nd.left);
-      }
-      return false;
-    };
-    std::vector<std::uint32_t> active;
-    query_stack.clear();
-    query_stack.push_back(0);
-    while (!query_stack.empty()) {
-      const std::int32_t li = query_stack.back();
-      query_stack.pop_back();
-      const auto& L = nodes[li];
-      if (!L.leaf()) {
-        if (node_comp[li] >= 0 && !may_improve(li, static_cast<std::uint32_t>(node_comp[li]))) continue;
-        query_stack.push_back(L.right);  // left first: leaves in tree order, as bounds tighten along it
-        query_stack.push_back(L.left);
-        continue;
-      }
-      const double cap = approximate ? stale_bound[li] : kInf;
-      if (node_comp[li] < 0) {
-        for (std::uint32_t q = L.begin; q < L.end; ++q) search_point(q, cap);
-        continue;
-      }
-      // Leaves whose points all belong to one component search together: one traversal with the leaf's box
-      // and the smallest lower bound of its active points prunes whole subtrees for all of them at once.
-      const auto c = static_cast<std::uint32_t>(node_comp[li]);
-      Candidate& bc = best[c];
-      active.clear();
-      double leaf_lb = kInf;
-      for (std::uint32_t q = L.begin; q < L.end; ++q)
-        if (lower[q] < std::min(bc.w, cap)) active.push_back(q), leaf_lb = std::min(leaf_lb, lower[q]);
-      if (active.empty()) continue;
-      res.boruvka_searches += active.size();
-#ifdef PSA_HAVE_AVX512_MST
-      // The SIMD scan checks every active query against every point (the scalar one skips queries by their
-      // bounds), so it is used in the exact mode only, where that cannot change the result.
-      const bool lanes = simd_mst && !approximate && active.size() <= 16;
-      if (lanes) {
-        mst_lanes.count = static_cast<std::uint32_t>(active.size()), mst_lanes.component = c;
-        for (std::uint32_t a = 0; a < mst_lanes.count; ++a) {
-          const std::uint32_t q = active[a];
-          mst_lanes.x[a] = X[q], mst_lanes.y[a] = Y[q], mst_lanes.z[a] = Z[q], mst_lanes.core[a] = core2f[q];
-          mst_lanes.slot[a] = q;
-        }
-        for (std::uint32_t a = mst_lanes.count; a < 16; ++a)
-          mst_lanes.x[a] = mst_lanes.y[a] = mst_lanes.z[a] = mst_lanes.core[a] = 0;
-      }
-#endif
-      auto scan_leaf = [&](std::int32_t id) {
-        const auto& nd = nodes[id];
-#ifdef PSA_HAVE_AVX512_MST
-        if (lanes) {
-          mst_scan_leaf_avx512(mst_lanes, X.data(), Y.data(), Z.data(), core2f.data(), core2.data(), comp.data(),
-                               nd.begin, nd.end, bc);
-          return;
-        }
-#endif
-        for (std::uint32_t q : active) {
-          const double qx = X[q], qy = Y[q], qz = Z[q];
-          if (std::max({lower[q], node_min_core[id], KdTree3::box_dist2(nd, qx, qy, qz)}) >= std::min(bc.w, cap))
-            continue;
-          for (std::uint32_t i = nd.begin; i < nd.end; ++i) {
-            if (comp[i] == c) continue;
-            const double w = std::max({core2[q], core2[i], squared_distance(qx, qy, qz, X[i], Y[i], Z[i])});
-            if (w < bc.w) bc = {w, q, i};
-          }
-        }
-      };
-      // As for single points: climb from the leaf, searching sibling subtrees, until every active query's
-      // ball of the current bound lies inside the ancestor's box. (The leaf itself is all component c.)
-      const KdTree3::FloatBox Lbox = KdTree3::float_box(L);
-      climb_from_leaf(
-          nodes, li, Lbox, fstack,
-          [&](const KdTree3::Node& A) {
-            const double B = std::min(bc.w, cap);
-            for (const std::uint32_t q : active) {
-              const double in = KdTree3::inner_dist(A, X[q], Y[q], Z[q]);
-              if (in * in < B) return false;
-            }
-            return true;
-          },
-          [&](std::int32_t id, float box) {
-            if (node_comp[id] == c) return true;
-            const double B = std::min(bc.w, cap);
-            return std::max(leaf_lb, node_min_core[id]) >= B || box > KdTree3::float_bound(B);
-          },
-          [&](std::int32_t id) {
-            scan_leaf(id);
-            return false;
-          });
-      for (std::uint32_t q : active) lower[q] = std::max(lower[q], std::min(bc.w, cap));
-    }
-    if (approximate) {
-      // The hdbscan library's approx_min_span_tree: a node's bound (the largest candidate weight of its points'
-      // components) is kept into the next rounds, where it can prune the true lightest edge of a merged
-      // component; bounds are reset only when a round joins nothing.
-      for (std::size_t k = 0; k < nodes.size(); ++k) {
-        if (!nodes[k].leaf()) continue;
-        double b = 0;
-        for (std::uint32_t q = nodes[k].begin; q < nodes[k].end; ++q) b = std::max(b, best[comp[q]].w);
-        stale_bound[k] = std::min(stale_bound[k], b);
-      }
-    }
-    std::uint32_t added = 0;
-    for (std::uint32_t c = 0; c < N; ++c) {
-      if (comp[c] != c || best[c].w == kInf) continue;
-      if (uf.unite(best[c].a, best[c].b)) {
-        edges.push_back({best[c].a, best[c].b, best[c].w});
-        --components;
-        ++added;
-      }
-    }
-    if (added == 0 && approximate && !bounds_reset) {
-      std::fill(stale_bound.begin(), stale_bound.end(), kInf);
-      bounds_reset = true;
-      continue;
-    }
-    if (added == 0) throw Error("internal error: Boruvka made no progress");
-    bounds_reset = false;
-  }
-  // Back to input indices and distances.
+// Tree-slot edges with squared weights -> input indices and distances, sorted; core distances per input point.
+void to_input_order(const KdTree3& tree, const std::vector<double>& core2, std::vector<MstEdge>& edges, HdbscanResult& res) {
   const auto& index = tree.index();
   for (auto& e : edges) {
     e.a = index[e.a], e.b = index[e.b];
     e.weight = std::sqrt(e.weight);
   }
   sort_edges(edges);
-  for (std::uint32_t q = 0; q < N; ++q) res.core_distance[index[q]] = std::sqrt(core2[q]);
+  for (std::size_t q = 0; q < core2.size(); ++q) res.core_distance[index[q]] = std::sqrt(core2[q]);
+}
+
+void count_clusters(HdbscanResult& res) {
+  for (auto l : res.labels) res.num_clusters = std::max(res.num_clusters, l + 1);
+  res.cluster_sizes.assign(res.num_clusters, 0);
+  for (auto l : res.labels)
+    if (l >= 0) ++res.cluster_sizes[l];
+}
+
+}  // namespace
+
+HdbscanResult hdbscan(const float* xyz, std::size_t n, const HdbscanParams& params) {
+  params.validate();
+  check_input(xyz, n);
+  HdbscanResult res;
+  res.labels.assign(n, -1);
+  res.core_distance.assign(n, 0.0);
+  if (n == 0) return res;
+
+  // 1. Core distances: k = min_samples other points, i.e. min_samples + 1 with the point itself.
+  auto t0 = Clock::now();
+  const KdTree3 tree(xyz, static_cast<std::uint32_t>(n), static_cast<std::uint32_t>(params.leaf_size));
+  const int k = static_cast<int>(std::min<std::size_t>(params.effective_min_samples() + 1, n));
+  std::vector<double> core2;  // squared core distance per tree slot
+  std::vector<std::uint32_t> knn_id;
+  tree.all_knn_ids(k, core2, knn_id, params.simd ? KdTree3::KnnKernel::automatic : KdTree3::KnnKernel::portable);
+  res.ms_knn = ms_since(t0);
+
+  // 2. The exact minimum spanning tree of the mutual-reachability graph.
+  t0 = Clock::now();
+  std::vector<MstEdge> edges = BoruvkaMst(tree, core2, knn_id, k, params, res).run();
+  to_input_order(tree, core2, edges, res);
   res.ms_mst = ms_since(t0);
 
   // 3. Hierarchy, condensed tree, selection and labels.
   t0 = Clock::now();
   res.labels = labels_from_mst(edges, n, params);
   res.mst = std::move(edges);
-  for (auto l : res.labels) res.num_clusters = std::max(res.num_clusters, l + 1);
-  res.cluster_sizes.assign(res.num_clusters, 0);
-  for (auto l : res.labels)
-    if (l >= 0) ++res.cluster_sizes[l];
+  count_clusters(res);
   res.ms_tree = ms_since(t0);
   return res;
 }
