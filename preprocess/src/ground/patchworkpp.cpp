@@ -100,7 +100,230 @@ struct PatchworkPP::Impl {
   std::vector<Candidate> candidates;
   std::vector<std::uint32_t> candidate_points;
   std::vector<double> ring_flatness;
+
+  // This frame's elevation and flatness of the accepted near-ring patches, per ring of interest (A-GLE).
+  struct RingStatistics {
+    std::vector<std::vector<double>> elevation, flatness;
+  };
+  // What one patch's decision needs besides the patch: where it lies and the adaptive thresholds.
+  struct PatchPlace {
+    int zone = 0, concentric = 0;  // zone and ring counted from the sensor over all zones
+    double sensor_height = 0;
+    const std::vector<double>* elevation_thr = nullptr;
+    const std::vector<double>* flatness_thr = nullptr;
+  };
+
+  std::uint32_t patch_id(int zone, int ring, int sector, int sectors) const {
+    return zone_first_patch[zone] + static_cast<std::uint32_t>(ring * sectors + sector);
+  }
+  void bin_points(const PointCloud& cloud, const PatchworkppParams& params, double sensor_height, std::vector<GroundReason>& reason);
+  void segment_patch(const PointCloud& cloud, std::uint32_t id, const PatchworkppParams& params, const PatchPlace& place,
+                     RingStatistics& fresh, std::vector<GroundReason>& reason);
+  std::size_t gather_patch(const PointCloud& cloud, std::uint32_t begin, std::uint32_t count);
+  Plane seed_plane(const PatchworkppParams& params, const PatchPlace& place, std::size_t len, double threshold) const;
+  std::size_t remove_vertical(const PatchworkppParams& params, const PatchPlace& place, std::size_t len, std::vector<GroundReason>& reason);
+  Plane fit_ground(const PatchworkppParams& params, const PatchPlace& place, std::size_t len, std::vector<GroundReason>& reason);
+  void judge_patch(const Plane& plane, const PatchworkppParams& params, const PatchPlace& place, std::size_t len,
+                   RingStatistics& fresh, std::vector<GroundReason>& reason);
+  void revert_flat_candidates(const PatchworkppParams& params, std::vector<GroundReason>& reason) const;
 };
+
+// Every point once: non-finite, reflected noise, out of range, or its patch id; then the points grouped by patch
+// (a counting sort into `order`).
+void PatchworkPP::Impl::bin_points(const PointCloud& cloud, const PatchworkppParams& params, double sensor_height,
+                                   std::vector<GroundReason>& reason) {
+  const std::size_t n = cloud.size();
+  const double rnr_z = -sensor_height - 0.8;
+  const double rnr_slope = std::tan(params.rnr_ver_angle_thr * std::numbers::pi / 180.0);
+  const double min_r2 = params.min_range * params.min_range, max_r2 = params.max_range * params.max_range;
+  patch_of.resize(n);
+  patch_begin.assign(num_patches + 1, 0);
+  for (std::size_t i = 0; i < n; ++i) {
+    patch_of[i] = kNoPatch;
+    const float x = cloud.x[i], y = cloud.y[i], z = cloud.z[i];
+    if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z)) {
+      reason[i] = GroundReason::nonfinite;
+      continue;
+    }
+    const double r2 = double(x) * x + double(y) * y;
+    if (params.enable_rnr && z < rnr_z) {
+      // atan2(z, r) < thr  <=>  z < r * tan(thr) for thr in (-90, 0) deg; avoids an atan2 per point.
+      const double r = std::sqrt(r2);
+      if (z < r * rnr_slope && cloud.intensity[i] < params.rnr_intensity_thr) {
+        reason[i] = GroundReason::reflected_noise;
+        continue;
+      }
+    }
+    if (!(r2 > min_r2 && r2 <= max_r2)) {
+      reason[i] = GroundReason::out_of_range;
+      continue;
+    }
+    const double r = std::sqrt(r2);
+    int zone = 0;
+    while (zone + 1 < params.num_zones && r >= zone_min[zone + 1]) ++zone;
+    double theta = std::atan2(double(y), double(x));
+    if (theta < 0) theta += 2 * std::numbers::pi;
+    const int rings = params.num_rings_each_zone[zone], sectors = params.num_sectors_each_zone[zone];
+    const int ring = std::min(static_cast<int>((r - zone_min[zone]) / ring_size[zone]), rings - 1);
+    const int sector = std::min(static_cast<int>(theta / sector_size[zone]), sectors - 1);
+    const std::uint32_t id = patch_id(zone, ring, sector, sectors);
+    patch_of[i] = id;
+    ++patch_begin[id + 1];
+  }
+  for (std::uint32_t p = 0; p < num_patches; ++p) patch_begin[p + 1] += patch_begin[p];
+  order.resize(patch_begin[num_patches]);
+  std::vector<std::uint32_t>& cursor = perm;  // reused as a scratch cursor array
+  cursor.assign(patch_begin.begin(), patch_begin.end() - 1);
+  for (std::size_t i = 0; i < n; ++i)
+    if (patch_of[i] != kNoPatch) order[cursor[patch_of[i]]++] = static_cast<std::uint32_t>(i);
+}
+
+// One patch: too sparse, or gathered, stripped of vertical structure (R-VPF, first zone), fitted (R-GPF) and
+// judged (GLE / A-GLE).
+void PatchworkPP::Impl::segment_patch(const PointCloud& cloud, std::uint32_t id, const PatchworkppParams& params,
+                                      const PatchPlace& place, RingStatistics& fresh, std::vector<GroundReason>& reason) {
+  const std::uint32_t begin = patch_begin[id], end = patch_begin[id + 1];
+  const std::uint32_t count = end - begin;
+  if (count == 0) return;
+  if (count < static_cast<std::uint32_t>(params.num_min_pts)) {
+    for (std::uint32_t k = begin; k < end; ++k) reason[order[k]] = GroundReason::sparse_patch;
+    return;
+  }
+  std::size_t len = gather_patch(cloud, begin, count);
+  if (place.zone == 0 && params.enable_rvpf) len = remove_vertical(params, place, len, reason);
+  const Plane ground = fit_ground(params, place, len, reason);
+  judge_patch(ground, params, place, len, fresh, reason);
+}
+
+// The patch's points sorted by z, ties by point index (deterministic), into px/py/pz/pi. Sorting one 64-bit key
+// per point (order-preserving bits of z, then the index) is several times faster than an indirect comparator.
+std::size_t PatchworkPP::Impl::gather_patch(const PointCloud& cloud, std::uint32_t begin, std::uint32_t count) {
+  keys.resize(count);
+  for (std::uint32_t k = 0; k < count; ++k) {
+    const std::uint32_t i = order[begin + k];
+    keys[k] = (std::uint64_t{sortable_bits(cloud.z[i])} << 32) | i;
+  }
+  std::sort(keys.begin(), keys.end());
+  px.resize(count), py.resize(count), pz.resize(count), pi.resize(count);
+  for (std::uint32_t k = 0; k < count; ++k) {
+    const auto i = static_cast<std::uint32_t>(keys[k]);
+    px[k] = cloud.x[i], py[k] = cloud.y[i], pz[k] = cloud.z[i], pi[k] = i;
+  }
+  return count;
+}
+
+// The plane through the seeds: the points below the lowest-point representative (LPR) + threshold; the patch is
+// sorted, so they form a prefix.
+Plane PatchworkPP::Impl::seed_plane(const PatchworkppParams& params, const PatchPlace& place, std::size_t len, double threshold) const {
+  std::size_t start = 0;
+  if (place.zone == 0) {
+    const double skip_below = params.adaptive_seed_selection_margin * place.sensor_height;
+    while (start < len && pz[start] < skip_below) ++start;
+  }
+  double sum = 0;
+  std::size_t lowest = 0;
+  for (std::size_t k = start; k < len && lowest < static_cast<std::size_t>(params.num_lpr); ++k, ++lowest) sum += pz[k];
+  const double lpr = lowest ? sum / lowest : 0.0;
+  Moments seeds;
+  for (std::size_t k = 0; k < len && pz[k] < lpr + threshold; ++k) seeds.add(px[k], py[k], pz[k]);
+  return seeds.fit();
+}
+
+// R-VPF: peels vertical structures near the sensor off before the ground is fitted; the points left.
+std::size_t PatchworkPP::Impl::remove_vertical(const PatchworkppParams& params, const PatchPlace& place, std::size_t len,
+                                               std::vector<GroundReason>& reason) {
+  for (int it = 0; it < params.num_iter; ++it) {
+    const Plane wall = seed_plane(params, place, len, params.th_seeds_v);
+    if (!(wall.normal.z() < params.uprightness_thr - params.rvpf_uprightness_margin)) break;
+    std::size_t kept = 0;
+    for (std::size_t k = 0; k < len; ++k) {
+      const double dist = wall.dist(px[k], py[k], pz[k]);
+      if (dist < params.th_dist_v && dist > -params.th_dist_v) {
+        reason[pi[k]] = GroundReason::vertical;
+      } else {
+        px[kept] = px[k], py[kept] = py[k], pz[kept] = pz[k], pi[kept] = pi[k];
+        ++kept;
+      }
+    }
+    len = kept;
+  }
+  return len;
+}
+
+// R-GPF: the seed plane, refitted on its inliers num_iter - 1 times; the last plane splits the patch into
+// inliers and points above it.
+Plane PatchworkPP::Impl::fit_ground(const PatchworkppParams& params, const PatchPlace& place, std::size_t len,
+                                    std::vector<GroundReason>& reason) {
+  Plane ground = seed_plane(params, place, len, params.th_seeds);
+  for (int it = 0; it + 1 < params.num_iter; ++it) {
+    Moments inliers;
+    for (std::size_t k = 0; k < len; ++k)
+      if (ground.dist(px[k], py[k], pz[k]) < params.th_dist) inliers.add(px[k], py[k], pz[k]);
+    ground = inliers.fit();
+  }
+  inlier.resize(len);
+  for (std::size_t k = 0; k < len; ++k) {
+    const bool in = ground.dist(px[k], py[k], pz[k]) < params.th_dist;
+    inlier[k] = in;
+    if (!in) reason[pi[k]] = GroundReason::above_plane;
+  }
+  return ground;
+}
+
+// GLE / A-GLE: whether the patch's inliers are ground, rejected, or (elevated but maybe flat enough) a TGR
+// candidate of this ring.
+void PatchworkPP::Impl::judge_patch(const Plane& plane, const PatchworkppParams& params, const PatchPlace& place, std::size_t len,
+                                    RingStatistics& fresh, std::vector<GroundReason>& reason) {
+  const double uprightness = plane.normal.z();
+  const double elevation = plane.mean.z();
+  const double flatness = plane.eig_desc(2);
+  const double line_variable = plane.eig_desc(1) != 0 ? plane.eig_desc(0) / plane.eig_desc(1) : std::numeric_limits<double>::max();
+  const double heading = plane.mean.dot(plane.normal);
+  const int ring = place.concentric;
+  const bool upright = uprightness > params.uprightness_thr;
+  const bool near = ring < params.num_rings_of_interest;
+  const bool not_elevated = near && elevation < (*place.elevation_thr)[ring];
+  const bool flat = near && flatness < (*place.flatness_thr)[ring];
+  if (upright && not_elevated && near) {
+    fresh.elevation[ring].push_back(elevation);
+    fresh.flatness[ring].push_back(flatness);
+    ring_flatness.push_back(flatness);
+  }
+  auto mark_inliers = [&](GroundReason r) {
+    for (std::size_t k = 0; k < len; ++k)
+      if (inlier[k]) reason[pi[k]] = r;
+  };
+  if (!upright) {
+    mark_inliers(GroundReason::rejected_patch);
+  } else if (!near) {
+    mark_inliers(GroundReason::ground);
+  } else if (!(heading < 0.0)) {
+    mark_inliers(GroundReason::rejected_patch);
+  } else if (not_elevated || flat) {
+    mark_inliers(GroundReason::ground);
+  } else {
+    const auto begin = static_cast<std::uint32_t>(candidate_points.size());
+    for (std::size_t k = 0; k < len; ++k)
+      if (inlier[k]) candidate_points.push_back(pi[k]);
+    candidates.push_back({flatness, line_variable, begin, static_cast<std::uint32_t>(candidate_points.size())});
+    mark_inliers(GroundReason::rejected_patch);  // until TGR reverts it
+  }
+}
+
+// TGR: reverts elevated but flat-enough near patches, relative to this ring's flatness statistics.
+void PatchworkPP::Impl::revert_flat_candidates(const PatchworkppParams& params, std::vector<GroundReason>& reason) const {
+  if (candidates.empty() || !params.enable_tgr) return;
+  double mean = 0, stdev = 0;
+  mean_std(ring_flatness, mean, stdev);
+  const double mu = mean + 1.5 * stdev;
+  for (const auto& c : candidates) {
+    double p_flat = 1.0 / (1.0 + std::exp((c.flatness - mu) / (mu / 10)));
+    if (c.end - c.begin > 1500 && c.flatness < params.th_dist * params.th_dist) p_flat = 1.0;
+    const double p_line = c.line_variable > 8.0 ? 0.0 : 1.0;
+    if (p_line * p_flat > 0.5)
+      for (std::uint32_t k = c.begin; k < c.end; ++k) reason[candidate_points[k]] = GroundReason::ground;
+  }
+}
 
 void PatchworkPP::ImplDeleter::operator()(Impl* p) const { delete p; }
 
@@ -138,210 +361,43 @@ void PatchworkPP::estimate(const PointCloud& cloud, GroundSegmentation& out) {
   cloud.check_consistent();
   if (cloud.size() >= kNoPatch) throw Error("cloud has " + std::to_string(cloud.size()) + " points, too many");
   if (stateless_) reset();
-  const PatchworkppParams& P = params_;
-  Impl& m = *impl_;
-  const std::size_t n = cloud.size();
+  const PatchworkppParams& params = params_;
+  Impl& scratch = *impl_;
   out.sensor_height_used = sensor_height_;
-  out.reason.assign(n, GroundReason::rejected_patch);
+  out.reason.assign(cloud.size(), GroundReason::rejected_patch);
   auto& reason = out.reason;
 
-  // 1. Classify every point once: non-finite, reflected noise, out of range, or its patch id.
-  const double rnr_z = -sensor_height_ - 0.8;
-  const double rnr_slope = std::tan(P.rnr_ver_angle_thr * std::numbers::pi / 180.0);
-  const double min_r2 = P.min_range * P.min_range, max_r2 = P.max_range * P.max_range;
-  m.patch_of.resize(n);
-  m.patch_begin.assign(m.num_patches + 1, 0);
-  for (std::size_t i = 0; i < n; ++i) {
-    m.patch_of[i] = kNoPatch;
-    const float x = cloud.x[i], y = cloud.y[i], z = cloud.z[i];
-    if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z)) {
-      reason[i] = GroundReason::nonfinite;
-      continue;
-    }
-    const double r2 = double(x) * x + double(y) * y;
-    if (P.enable_rnr && z < rnr_z) {
-      // atan2(z, r) < thr  <=>  z < r * tan(thr) for thr in (-90, 0) deg; avoids an atan2 per point.
-      const double r = std::sqrt(r2);
-      if (z < r * rnr_slope && cloud.intensity[i] < P.rnr_intensity_thr) {
-        reason[i] = GroundReason::reflected_noise;
-        continue;
-      }
-    }
-    if (!(r2 > min_r2 && r2 <= max_r2)) {
-      reason[i] = GroundReason::out_of_range;
-      continue;
-    }
-    const double r = std::sqrt(r2);
-    int zone = 0;
-    while (zone + 1 < P.num_zones && r >= m.zone_min[zone + 1]) ++zone;
-    double theta = std::atan2(double(y), double(x));
-    if (theta < 0) theta += 2 * std::numbers::pi;
-    const int rings = P.num_rings_each_zone[zone], sectors = P.num_sectors_each_zone[zone];
-    const int ring = std::min(static_cast<int>((r - m.zone_min[zone]) / m.ring_size[zone]), rings - 1);
-    const int sector = std::min(static_cast<int>(theta / m.sector_size[zone]), sectors - 1);
-    const std::uint32_t id = m.zone_first_patch[zone] + static_cast<std::uint32_t>(ring * sectors + sector);
-    m.patch_of[i] = id;
-    ++m.patch_begin[id + 1];
-  }
-  for (std::uint32_t p = 0; p < m.num_patches; ++p) m.patch_begin[p + 1] += m.patch_begin[p];
-  m.order.resize(m.patch_begin[m.num_patches]);
-  {
-    std::vector<std::uint32_t>& cursor = m.perm;  // reused as a scratch cursor array
-    cursor.assign(m.patch_begin.begin(), m.patch_begin.end() - 1);
-    for (std::size_t i = 0; i < n; ++i)
-      if (m.patch_of[i] != kNoPatch) m.order[cursor[m.patch_of[i]]++] = static_cast<std::uint32_t>(i);
-  }
+  // 1. Every point into its patch of the concentric zone model.
+  scratch.bin_points(cloud, params, sensor_height_, reason);
 
   // 2. Patches in zone, ring, sector order; TGR after each ring.
-  std::vector<std::vector<double>> new_elev(P.num_rings_of_interest), new_flat(P.num_rings_of_interest);
-  int concentric = 0;
-  for (int zone = 0; zone < P.num_zones; ++zone) {
-    const int rings = P.num_rings_each_zone[zone], sectors = P.num_sectors_each_zone[zone];
-    for (int ring = 0; ring < rings; ++ring, ++concentric) {
-      m.candidates.clear();
-      m.candidate_points.clear();
-      m.ring_flatness.clear();
-      for (int sector = 0; sector < sectors; ++sector) {
-        const std::uint32_t id = m.zone_first_patch[zone] + static_cast<std::uint32_t>(ring * sectors + sector);
-        const std::uint32_t b = m.patch_begin[id], e = m.patch_begin[id + 1];
-        const std::uint32_t cnt = e - b;
-        if (cnt == 0) continue;
-        if (cnt < static_cast<std::uint32_t>(P.num_min_pts)) {
-          for (std::uint32_t k = b; k < e; ++k) reason[m.order[k]] = GroundReason::sparse_patch;
-          continue;
-        }
-        // Gather the patch sorted by z, ties by point index (deterministic). Sorting one 64-bit key per point
-        // (order-preserving bits of z, then the index) is several times faster than an indirect comparator.
-        m.keys.resize(cnt);
-        for (std::uint32_t k = 0; k < cnt; ++k) {
-          const std::uint32_t i = m.order[b + k];
-          m.keys[k] = (std::uint64_t{sortable_bits(cloud.z[i])} << 32) | i;
-        }
-        std::sort(m.keys.begin(), m.keys.end());
-        m.px.resize(cnt), m.py.resize(cnt), m.pz.resize(cnt), m.pi.resize(cnt);
-        for (std::uint32_t k = 0; k < cnt; ++k) {
-          const auto i = static_cast<std::uint32_t>(m.keys[k]);
-          m.px[k] = cloud.x[i], m.py[k] = cloud.y[i], m.pz[k] = cloud.z[i], m.pi[k] = i;
-        }
-        std::size_t len = cnt;
-
-        // Seeds are the points below LPR + threshold; the patch is sorted, so they form a prefix.
-        auto seed_plane = [&](double th) {
-          std::size_t start = 0;
-          if (zone == 0) {
-            const double skip_below = P.adaptive_seed_selection_margin * sensor_height_;
-            while (start < len && m.pz[start] < skip_below) ++start;
-          }
-          double sum = 0;
-          std::size_t c = 0;
-          for (std::size_t k = start; k < len && c < static_cast<std::size_t>(P.num_lpr); ++k, ++c) sum += m.pz[k];
-          const double lpr = c ? sum / c : 0.0;
-          Moments mo;
-          for (std::size_t k = 0; k < len && m.pz[k] < lpr + th; ++k) mo.add(m.px[k], m.py[k], m.pz[k]);
-          return mo.fit();
-        };
-
-        // R-VPF: peel off vertical structures near the sensor before fitting the ground.
-        if (zone == 0 && P.enable_rvpf) {
-          for (int it = 0; it < P.num_iter; ++it) {
-            const Plane v = seed_plane(P.th_seeds_v);
-            if (!(v.normal.z() < P.uprightness_thr - P.rvpf_uprightness_margin)) break;
-            std::size_t w = 0;
-            for (std::size_t k = 0; k < len; ++k) {
-              const double dist = v.dist(m.px[k], m.py[k], m.pz[k]);
-              if (dist < P.th_dist_v && dist > -P.th_dist_v) {
-                reason[m.pi[k]] = GroundReason::vertical;
-              } else {
-                m.px[w] = m.px[k], m.py[w] = m.py[k], m.pz[w] = m.pz[k], m.pi[w] = m.pi[k];
-                ++w;
-              }
-            }
-            len = w;
-          }
-        }
-
-        // R-GPF: seed plane, then refit on the inliers num_iter - 1 times; the last plane splits the patch.
-        Plane g = seed_plane(P.th_seeds);
-        for (int it = 0; it + 1 < P.num_iter; ++it) {
-          Moments mo;
-          for (std::size_t k = 0; k < len; ++k)
-            if (g.dist(m.px[k], m.py[k], m.pz[k]) < P.th_dist) mo.add(m.px[k], m.py[k], m.pz[k]);
-          g = mo.fit();
-        }
-        m.inlier.resize(len);
-        for (std::size_t k = 0; k < len; ++k) {
-          const bool in = g.dist(m.px[k], m.py[k], m.pz[k]) < P.th_dist;
-          m.inlier[k] = in;
-          if (!in) reason[m.pi[k]] = GroundReason::above_plane;
-        }
-
-        // GLE / A-GLE decision.
-        const double uprightness = g.normal.z();
-        const double elevation = g.mean.z();
-        const double flatness = g.eig_desc(2);
-        const double line_variable =
-            g.eig_desc(1) != 0 ? g.eig_desc(0) / g.eig_desc(1) : std::numeric_limits<double>::max();
-        const double heading = g.mean.dot(g.normal);
-        const bool upright = uprightness > P.uprightness_thr;
-        const bool near = concentric < P.num_rings_of_interest;
-        const bool not_elevated = near && elevation < elevation_thr_[concentric];
-        const bool flat = near && flatness < flatness_thr_[concentric];
-        if (upright && not_elevated && near) {
-          new_elev[concentric].push_back(elevation);
-          new_flat[concentric].push_back(flatness);
-          m.ring_flatness.push_back(flatness);
-        }
-        auto mark_inliers = [&](GroundReason r) {
-          for (std::size_t k = 0; k < len; ++k)
-            if (m.inlier[k]) reason[m.pi[k]] = r;
-        };
-        if (!upright) {
-          mark_inliers(GroundReason::rejected_patch);
-        } else if (!near) {
-          mark_inliers(GroundReason::ground);
-        } else if (!(heading < 0.0)) {
-          mark_inliers(GroundReason::rejected_patch);
-        } else if (not_elevated || flat) {
-          mark_inliers(GroundReason::ground);
-        } else {
-          const auto begin = static_cast<std::uint32_t>(m.candidate_points.size());
-          for (std::size_t k = 0; k < len; ++k)
-            if (m.inlier[k]) m.candidate_points.push_back(m.pi[k]);
-          m.candidates.push_back({flatness, line_variable, begin, static_cast<std::uint32_t>(m.candidate_points.size())});
-          mark_inliers(GroundReason::rejected_patch);  // until TGR reverts it
-        }
-      }
-
-      // TGR: revert elevated but flat-enough near patches, relative to this ring's flatness statistics.
-      if (!m.candidates.empty() && P.enable_tgr) {
-        double mean = 0, stdev = 0;
-        mean_std(m.ring_flatness, mean, stdev);
-        const double mu = mean + 1.5 * stdev;
-        for (const auto& c : m.candidates) {
-          double p_flat = 1.0 / (1.0 + std::exp((c.flatness - mu) / (mu / 10)));
-          if (c.end - c.begin > 1500 && c.flatness < P.th_dist * P.th_dist) p_flat = 1.0;
-          const double p_line = c.line_variable > 8.0 ? 0.0 : 1.0;
-          if (p_line * p_flat > 0.5)
-            for (std::uint32_t k = c.begin; k < c.end; ++k) reason[m.candidate_points[k]] = GroundReason::ground;
-        }
-      }
+  Impl::RingStatistics fresh{std::vector<std::vector<double>>(params.num_rings_of_interest),
+                             std::vector<std::vector<double>>(params.num_rings_of_interest)};
+  Impl::PatchPlace place{0, 0, sensor_height_, &elevation_thr_, &flatness_thr_};
+  for (place.zone = 0; place.zone < params.num_zones; ++place.zone) {
+    const int rings = params.num_rings_each_zone[place.zone], sectors = params.num_sectors_each_zone[place.zone];
+    for (int ring = 0; ring < rings; ++ring, ++place.concentric) {
+      scratch.candidates.clear();
+      scratch.candidate_points.clear();
+      scratch.ring_flatness.clear();
+      for (int sector = 0; sector < sectors; ++sector)
+        scratch.segment_patch(cloud, scratch.patch_id(place.zone, ring, sector, sectors), params, place, fresh, reason);
+      scratch.revert_flat_candidates(params, reason);
     }
   }
 
   // 3. A-GLE: fold this frame's near-ring statistics into the thresholds for the next frame.
-  for (int r = 0; r < P.num_rings_of_interest; ++r) {
-    auto& eh = elevation_hist_[r];
-    auto& fh = flatness_hist_[r];
-    eh.insert(eh.end(), new_elev[r].begin(), new_elev[r].end());
-    fh.insert(fh.end(), new_flat[r].begin(), new_flat[r].end());
+  for (int r = 0; r < params.num_rings_of_interest; ++r) {
+    elevation_hist_[r].insert(elevation_hist_[r].end(), fresh.elevation[r].begin(), fresh.elevation[r].end());
+    flatness_hist_[r].insert(flatness_hist_[r].end(), fresh.flatness[r].begin(), fresh.flatness[r].end());
   }
   update_thresholds();
 
   // 4. Optional RANSAC refinement (Waymo in the reference code), then the index lists.
-  if (P.refine) ransac_refine_ground(cloud, out.sensor_height_used, P, reason);
+  if (params.refine) ransac_refine_ground(cloud, out.sensor_height_used, params, reason);
   out.ground.clear();
   out.nonground.clear();
-  for (std::size_t i = 0; i < n; ++i)
+  for (std::size_t i = 0; i < cloud.size(); ++i)
     (reason[i] == GroundReason::ground ? out.ground : out.nonground).push_back(static_cast<std::uint32_t>(i));
 }
 
