@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "psa/common/atomic_file.hpp"
+#include "psa/common/stopwatch.hpp"
 #include "psa/data/frame.hpp"
 #include "psa/preprocess/boxes/box_fit.hpp"
 #include "psa/preprocess/boxes/frame_boxes.hpp"
@@ -49,7 +50,7 @@ Timing time_runs(int runs, F&& f) {
   for (int r = 0; r < runs; ++r) {
     const auto t0 = Clock::now();
     f();
-    t.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+    t.push_back(psa::ms_since(t0));
   }
   return {median(t), *std::min_element(t.begin(), t.end())};
 }

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "psa/common/atomic_file.hpp"
+#include "psa/common/stopwatch.hpp"
 #include "psa/data/kitti.hpp"
 #include "psa/preprocess/ground/ground_eval.hpp"
 #include "psa/preprocess/ground/patchworkpp.hpp"
@@ -63,7 +64,7 @@ int main(int argc, char** argv) {
     for (int r = 0; r < runs; ++r) {
       const auto t0 = std::chrono::steady_clock::now();
       pw.estimate(cloud, seg);
-      ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      ms.push_back(psa::ms_since(t0));
     }
     std::sort(ms.begin(), ms.end());
     const double med = ms[ms.size() / 2];

@@ -19,6 +19,7 @@
 #include "psa/common/hash.hpp"
 #include "psa/common/log.hpp"
 #include "psa/common/memory.hpp"
+#include "psa/common/stopwatch.hpp"
 #include "psa/data/dataset.hpp"
 #include "psa/data/frame.hpp"
 #include "psa/data/learning_map.hpp"
@@ -151,7 +152,7 @@ int main(int argc, char** argv) {
         return o;
       }
       data::Frame frame = data::read_frame(ref);
-      o.ms["read"] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      o.ms["read"] = psa::ms_since(t0);
       if (fresh && !eval) {
         // Stateful ground: the estimator must still see this frame so the next one gets the same state as in
         // an uninterrupted run.
@@ -175,7 +176,7 @@ int main(int argc, char** argv) {
         prov.params_hash = params_hash;
         prov.metadata_json = nlohmann::json{{"tool", "psa-cluster"}, {"frame", ref.id}, {"params", canonical}}.dump();
         cache::write_cluster_cache(cache_file, result.labels, prov);
-        o.ms["write"] = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+        o.ms["write"] = psa::ms_since(t0);
       } else {
         o.status = preprocess::FrameStatus::skipped;
       }

@@ -20,6 +20,7 @@
 #include "psa/common/hash.hpp"
 #include "psa/common/log.hpp"
 #include "psa/common/memory.hpp"
+#include "psa/common/stopwatch.hpp"
 #include "psa/data/boxes_json.hpp"
 #include "psa/data/gt_boxes.hpp"
 #include "psa/data/dataset.hpp"
@@ -32,10 +33,6 @@ namespace fs = std::filesystem;
 using namespace psa;
 
 namespace {
-
-double ms_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
 
 nlohmann::json summary_json(const std::map<std::string, preprocess::ClassSummary>& classes) {
   nlohmann::json j = nlohmann::json::object();
@@ -134,7 +131,7 @@ int main(int argc, char** argv) {
       data::Frame frame = data::read_frame(ref);
       const cache::ClusterCache clusters = cache::read_cluster_cache(cluster_file);
       cache::check_point_count(clusters.header, frame.cloud.size(), cluster_file);
-      o.ms["read"] = ms_since(t0);
+      o.ms["read"] = psa::ms_since(t0);
 
       preprocess::FrameBoxes result;
       try {
@@ -165,7 +162,7 @@ int main(int argc, char** argv) {
         prov.dependency_hash = dependency;
         prov.metadata_json = nlohmann::json{{"tool", "psa-fitboxes"}, {"frame", ref.id}, {"params", canonical}}.dump();
         cache::write_box_cache(box_file, frame.cloud.size(), result.records, prov);
-        o.ms["write"] = ms_since(t0);
+        o.ms["write"] = psa::ms_since(t0);
       } else {
         o.status = preprocess::FrameStatus::skipped;
       }

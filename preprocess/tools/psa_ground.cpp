@@ -12,6 +12,7 @@
 #include "psa/common/cli.hpp"
 #include "psa/common/error.hpp"
 #include "psa/common/log.hpp"
+#include "psa/common/stopwatch.hpp"
 #include "psa/data/frame.hpp"
 #include "psa/data/frame_format.hpp"
 #include "psa/data/learning_map.hpp"
@@ -114,7 +115,7 @@ int main(int argc, char** argv) {
           for (auto& v : frame.cloud.intensity) v = static_cast<float>(v * o.intensity_scale);
         const auto t0 = std::chrono::steady_clock::now();
         pw.estimate(frame.cloud, seg);
-        const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+        const double ms = psa::ms_since(t0);
         total_ms += ms;
         nlohmann::json j{{"frame", ref.id}, {"file", path.string()}, {"points", frame.cloud.size()},
                          {"ground", seg.ground.size()}, {"nonground", seg.nonground.size()}, {"ms", ms},

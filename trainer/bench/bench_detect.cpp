@@ -17,6 +17,7 @@
 
 #include "psa/common/cli.hpp"
 #include "psa/common/error.hpp"
+#include "psa/common/stopwatch.hpp"
 #include "psa/data/frame.hpp"
 #include "psa/trainer/det/detect_train.hpp"
 #include "psa/trainer/runtime.hpp"
@@ -33,7 +34,7 @@ double median_ms(int repeats, const std::function<void()>& body) {
   for (int r = 0; r < repeats; ++r) {
     const auto t0 = std::chrono::steady_clock::now();
     body();
-    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    ms.push_back(psa::ms_since(t0));
   }
   std::sort(ms.begin(), ms.end());
   return ms[ms.size() / 2];

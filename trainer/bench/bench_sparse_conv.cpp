@@ -22,6 +22,7 @@
 
 #include "psa/common/atomic_file.hpp"
 #include "psa/common/error.hpp"
+#include "psa/common/stopwatch.hpp"
 #include "psa/trainer/minkunet.hpp"
 #include "psa/trainer/runtime.hpp"
 #include "psa/trainer/sparse_conv.hpp"
@@ -46,7 +47,6 @@ psa::PointCloud read_kitti_bin(const std::string& path) {
   return cloud;
 }
 
-double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
 
 // Median of `repeats` timed runs of `body` after `warmup` untimed ones.
 double median_ms(int repeats, int warmup, const std::function<void()>& body) {
@@ -55,7 +55,7 @@ double median_ms(int repeats, int warmup, const std::function<void()>& body) {
   for (int i = 0; i < repeats; ++i) {
     const auto t0 = Clock::now();
     body();
-    t.push_back(ms_since(t0));
+    t.push_back(psa::ms_since(t0));
   }
   std::sort(t.begin(), t.end());
   return t[t.size() / 2];

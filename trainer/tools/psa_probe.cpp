@@ -17,6 +17,7 @@
 #include "psa/common/hash.hpp"
 #include "psa/common/log.hpp"
 #include "psa/common/progress.hpp"
+#include "psa/common/stopwatch.hpp"
 #include "psa/data/dataset.hpp"
 #include "psa/data/learning_map.hpp"
 #include "psa/trainer/checkpoint.hpp"
@@ -62,10 +63,6 @@ psa::trainer::MinkUNet load_any_backbone(const std::string& file) {
       throw as_checkpoint;
     }
   }
-}
-
-double seconds_since(std::chrono::steady_clock::time_point start) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 }
 
 }  // namespace
@@ -158,7 +155,7 @@ int main(int argc, char** argv) {
       train_progress.advance();
     }
     train_progress.finish();
-    const double train_feature_seconds = seconds_since(feature_start);
+    const double train_feature_seconds = psa::seconds_since(feature_start);
 
     seg::LinearProbeReport report;
     const seg::LinearProbe probe = seg::train_linear_probe(at::cat(train_x).to(device), at::cat(train_y).to(device), map.num_classes(),
@@ -181,7 +178,7 @@ int main(int argc, char** argv) {
       test_progress.advance();
     }
     test_progress.finish();
-    const double test_seconds = seconds_since(test_start);
+    const double test_seconds = psa::seconds_since(test_start);
 
     nlohmann::json metrics = nlohmann::json::parse(confusion.to_json(map.class_names()));
     metrics["backbone"] = backbone_source;

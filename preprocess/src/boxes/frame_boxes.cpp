@@ -4,12 +4,10 @@
 #include <cmath>
 
 #include "psa/common/error.hpp"
+#include "psa/common/stopwatch.hpp"
 
 namespace psa::preprocess {
 namespace {
-double ms_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
 }  // namespace
 
 void FrameBoxesParams::validate() const {

@@ -1,3 +1,4 @@
+#include "psa/common/stopwatch.hpp"
 #include "psa/preprocess/cluster/cluster_pipeline.hpp"
 
 #include <chrono>
@@ -5,9 +6,6 @@
 
 namespace psa::preprocess {
 namespace {
-double ms_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
 }  // namespace
 
 std::vector<std::pair<std::string, config::Params>> bind_params(ClusterPipelineParams& p) {

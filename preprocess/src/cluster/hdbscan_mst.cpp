@@ -7,6 +7,7 @@
 #include <numeric>
 
 #include "psa/common/error.hpp"
+#include "psa/common/stopwatch.hpp"
 #include "psa/preprocess/cluster/hdbscan.hpp"
 #include "psa/preprocess/cluster/kdtree.hpp"
 #include "psa/preprocess/cluster/union_find.hpp"
@@ -19,7 +20,6 @@ namespace psa::preprocess {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double ms_since(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
 

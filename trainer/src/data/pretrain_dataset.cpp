@@ -9,6 +9,7 @@
 #include "psa/augment/view_ops.hpp"
 #include "psa/common/error.hpp"
 #include "psa/common/log.hpp"
+#include "psa/common/stopwatch.hpp"
 #include "psa/data/dataset.hpp"
 
 namespace psa::trainer {
@@ -36,10 +37,6 @@ SampleView voxelize_view(augment::Scene&& view, VoxelizeParams params, std::uint
     out.voxel_cluster[v] = view.cluster[static_cast<std::size_t>(out.voxels.representative[v])];
   out.boxes = std::move(view.boxes);
   return out;
-}
-
-double ms_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
 }  // namespace

@@ -18,6 +18,7 @@
 #include "psa/common/error.hpp"
 #include "psa/common/log.hpp"
 #include "psa/common/progress.hpp"
+#include "psa/common/stopwatch.hpp"
 #include "psa/data/frame.hpp"
 #include "psa/trainer/det/kitti_ap.hpp"
 #include "psa/trainer/sparse_tensor.hpp"
@@ -34,7 +35,6 @@ namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 constexpr double kPi = 3.14159265358979323846;
 
-double ms_since(Clock::time_point start) { return std::chrono::duration<double, std::milli>(Clock::now() - start).count(); }
 
 // end + (start - end) / 2 * (1 + cos(pi * t)), t in [0, 1].
 double cosine_between(double start, double end, double t) { return end + 0.5 * (start - end) * (1.0 + std::cos(kPi * t)); }

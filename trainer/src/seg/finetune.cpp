@@ -18,6 +18,7 @@
 #include "psa/common/hash.hpp"
 #include "psa/common/log.hpp"
 #include "psa/common/progress.hpp"
+#include "psa/common/stopwatch.hpp"
 #include "psa/trainer/sparse_tensor.hpp"
 #include "psa/trainer/train/gradient_clipping.hpp"
 #include "psa/trainer/train/jsonl_log.hpp"
@@ -31,7 +32,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-double ms_since(Clock::time_point start) { return std::chrono::duration<double, std::milli>(Clock::now() - start).count(); }
 
 
 }  // namespace
