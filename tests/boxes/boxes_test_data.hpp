@@ -29,8 +29,6 @@ void make_box_dataset(const std::filesystem::path& root, const std::filesystem::
 void write_clusters(const std::filesystem::path& root, const std::filesystem::path& clusters, int frame,
                     const std::vector<std::int32_t>& labels, std::uint64_t params_hash = 77);
 
-// Every regular file under `dir`, relative path -> bytes.
-std::map<std::string, std::string> read_tree(const std::filesystem::path& dir);
 
 std::string frame_name(int frame);  // "000007"
 

@@ -51,14 +51,6 @@ void make_dataset(const fs::path& root, int frames, int seq = 0) {
   }
 }
 
-std::map<std::string, std::string> read_tree(const fs::path& dir) {
-  std::map<std::string, std::string> out;
-  if (!fs::exists(dir)) return out;
-  for (const auto& e : fs::recursive_directory_iterator(dir))
-    if (e.is_regular_file()) out[fs::relative(e.path(), dir).string()] = psa::read_file(e.path());
-  return out;
-}
-
 nlohmann::json read_json(const fs::path& p) { return nlohmann::json::parse(psa::read_file(p)); }
 
 }  // namespace
@@ -72,7 +64,7 @@ TEST(PsaCluster, RunsResumesAndIsDeterministic) {
   auto s1 = read_json(d / "s1.json");
   EXPECT_EQ(s1["done"], 6);
   EXPECT_EQ(s1["failed"], 0);
-  const auto a = read_tree(d / "a");
+  const auto a = psa::test::read_tree(d / "a");
   ASSERT_EQ(a.size(), 6u);
   ASSERT_TRUE(a.count("00/000000.clu"));
   // Every cache verifies, has the frame's point count, and the objects came out as clusters.
@@ -91,11 +83,11 @@ TEST(PsaCluster, RunsResumesAndIsDeterministic) {
   // Two jobs and --force: byte-identical caches.
   r = run_command(base + "--out " + (d / "b").string() + " -j 2");
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  EXPECT_EQ(read_tree(d / "b"), a);
+  EXPECT_EQ(psa::test::read_tree(d / "b"), a);
   r = run_command(base + "--out " + (d / "a").string() + " --force --summary " + (d / "s3.json").string());
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_EQ(read_json(d / "s3.json")["done"], 6);
-  EXPECT_EQ(read_tree(d / "a"), a);
+  EXPECT_EQ(psa::test::read_tree(d / "a"), a);
   // Changing a parameter makes every cache stale.
   r = run_command(base + "--out " + (d / "a").string() + " --eps 0.4 --summary " + (d / "s4.json").string());
   ASSERT_EQ(r.exit_code, 0) << r.err;
@@ -112,7 +104,7 @@ TEST(PsaCluster, ShardsCoverEveryFrameOnce) {
     auto r = run_command(tool("psa-cluster") + " " + (d / "ds").string() + " -q --out " + out.string() + " --shard " +
                          std::to_string(s) + "/3");
     ASSERT_EQ(r.exit_code, 0) << r.err;
-    for (const auto& [name, bytes] : read_tree(out)) ++seen[name];
+    for (const auto& [name, bytes] : psa::test::read_tree(out)) ++seen[name];
   }
   EXPECT_EQ(seen.size(), 9u);
   for (const auto& [name, count] : seen) EXPECT_EQ(count, 1) << name;
@@ -178,7 +170,7 @@ TEST(PsaCluster, KillAndResumeLeavesNoCorruptCache) {
   make_dataset(d / "ds", frames);
   auto r = run_command(tool("psa-cluster") + " " + (d / "ds").string() + " -q -j 1 --out " + (d / "ref").string());
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  const auto reference = read_tree(d / "ref");
+  const auto reference = psa::test::read_tree(d / "ref");
   ASSERT_EQ(reference.size(), static_cast<std::size_t>(frames));
   const fs::path out = d / "run";
   std::mt19937 rng(11);
@@ -199,7 +191,7 @@ TEST(PsaCluster, KillAndResumeLeavesNoCorruptCache) {
     waitpid(pid, &status, 0);
     // Whatever exists now must be a complete, verifiable cache.
     std::size_t complete = 0;
-    for (const auto& [name, bytes] : read_tree(out)) {
+    for (const auto& [name, bytes] : psa::test::read_tree(out)) {
       if (psa::is_atomic_temp_name(name)) continue;
       ++complete;
       EXPECT_NO_THROW(psa::cache::read_cluster_cache(out / name)) << name;
@@ -210,7 +202,7 @@ TEST(PsaCluster, KillAndResumeLeavesNoCorruptCache) {
   EXPECT_TRUE(interrupted_midway) << "no kill landed before the run finished; the test checked nothing";
   r = run_command(tool("psa-cluster") + " " + (d / "ds").string() + " -q -j 2 --out " + out.string());
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  auto after = read_tree(out);
+  auto after = psa::test::read_tree(out);
   for (auto it = after.begin(); it != after.end();)
     it = psa::is_atomic_temp_name(it->first) ? after.erase(it) : std::next(it);
   EXPECT_EQ(after, reference);
@@ -239,7 +231,7 @@ TEST(PsaCluster, StatefulGroundResumesToTheSameCaches) {
   const std::string base = tool("psa-cluster") + " " + (d / "ds").string() + " -q --ground-stateful ";
   auto r = run_command(base + "--out " + (d / "a").string() + " -j 2");
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  const auto full = read_tree(d / "a");
+  const auto full = psa::test::read_tree(d / "a");
   ASSERT_EQ(full.size(), 9u);
   // The state matters: later frames of a sequence get other ground labels than with a fresh estimator.
   r = run_command(tool("psa-cluster") + " " + (d / "ds").string() + " -q --out " + (d / "s").string());
@@ -256,5 +248,5 @@ TEST(PsaCluster, StatefulGroundResumesToTheSameCaches) {
   r = run_command(base + "--out " + (d / "a").string() + " -j 1 --summary " + (d / "sum.json").string());
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_EQ(read_json(d / "sum.json")["done"], 3);
-  EXPECT_EQ(read_tree(d / "a"), full);
+  EXPECT_EQ(psa::test::read_tree(d / "a"), full);
 }

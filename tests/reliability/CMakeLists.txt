@@ -1,7 +1,7 @@
 # Fault injection (SIGKILL mid-batch, unwritable and full output, corrupted caches) and determinism tests of the
 # batch tools, on small generated datasets (docs/reliability.md). Kept to a few seconds each on 2 cores.
 add_library(psa_reliability_env STATIC reliability_env.cpp)
-target_link_libraries(psa_reliability_env PUBLIC psa_data psa_common)
+target_link_libraries(psa_reliability_env PUBLIC psa_data psa_common psa_test_support)
 
 psa_add_test(test_kill_resume SOURCES test_kill_resume.cpp LIBS psa_reliability_env nlohmann_json::nlohmann_json)
 psa_add_test(test_output_faults SOURCES test_output_faults.cpp LIBS psa_reliability_env nlohmann_json::nlohmann_json)

@@ -1,5 +1,7 @@
 #include "reliability_env.hpp"
 
+#include "test_support.hpp"
+
 #include <fcntl.h>
 #include <signal.h>
 #include <sys/mount.h>
@@ -48,14 +50,6 @@ void make_dataset(const fs::path& root, int sequences, int frames) {
     }
 }
 
-std::map<std::string, std::string> read_tree(const fs::path& dir) {
-  std::map<std::string, std::string> out;
-  if (!fs::exists(dir)) return out;
-  for (const auto& e : fs::recursive_directory_iterator(dir))
-    if (e.is_regular_file()) out[fs::relative(e.path(), dir).string()] = read_file(e.path());
-  return out;
-}
-
 std::vector<std::string> temp_files(const fs::path& dir) {
   std::vector<std::string> out;
   if (!fs::exists(dir)) return out;
@@ -65,7 +59,7 @@ std::vector<std::string> temp_files(const fs::path& dir) {
 }
 
 std::map<std::string, std::string> complete_files(const fs::path& dir) {
-  auto all = read_tree(dir);
+  auto all = psa::test::read_tree(dir);
   for (auto it = all.begin(); it != all.end();) it = is_atomic_temp_name(it->first) ? all.erase(it) : std::next(it);
   return all;
 }

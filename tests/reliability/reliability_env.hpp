@@ -18,11 +18,9 @@ PointCloud small_scene(unsigned seed, int objects = 3);
 // <root>/sequences/SS/velodyne/NNNNNN.bin for `sequences` sequences of `frames` frames each.
 void make_dataset(const std::filesystem::path& root, int sequences, int frames);
 
-// Every regular file under `dir` (relative path -> bytes), atomic-write temporaries included.
-std::map<std::string, std::string> read_tree(const std::filesystem::path& dir);
 // Relative paths under `dir` whose names are atomic-write temporaries.
 std::vector<std::string> temp_files(const std::filesystem::path& dir);
-// read_tree without the temporaries.
+// psa::test::read_tree without the temporaries.
 std::map<std::string, std::string> complete_files(const std::filesystem::path& dir);
 
 // Number of complete (non-temporary) regular files under `dir`; reads names only, cheap enough to poll.

@@ -11,7 +11,7 @@
 #include "test_support.hpp"
 
 namespace fs = std::filesystem;
-using psa::reliability::read_tree;
+using psa::test::read_tree;
 using psa::test::run_command;
 using psa::test::tool;
 

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <map>
 #include <optional>
 #include <string>
 
@@ -38,6 +39,8 @@ CommandResult run_command(const std::string& command);
 
 void write_bytes(const std::filesystem::path& p, const std::string& bytes);
 std::string read_bytes(const std::filesystem::path& p);
+// Every regular file under `dir` (relative path -> contents); empty when `dir` does not exist.
+std::map<std::string, std::string> read_tree(const std::filesystem::path& dir);
 
 }  // namespace psa::test
 
