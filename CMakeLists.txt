@@ -24,6 +24,7 @@ endif()
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(PsaEmbed)
+include(PsaInstall)
 
 find_package(Threads REQUIRED)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
@@ -40,10 +41,6 @@ find_package(PCL 1.13 REQUIRED COMPONENTS common io kdtree search)
 # CGAL adds -frounding-math to its users: link it PRIVATE to the box-fitting code only.
 find_package(CGAL 5.5 REQUIRED)
 include(PsaOpenCV)  # -> psa::opencv
-else()
-  # augment/ declares its OpenCV preview tool unconditionally; an empty stand-in lets it be declared, and the
-  # tool is left out of the build below.
-  add_library(psa::opencv INTERFACE IMPORTED)
 endif()
 
 # The project's version and git revision go into every cache header and --version.
@@ -66,6 +63,25 @@ if(PSA_BUILD_TRAINER OR PSA_TRAINER_ONLY)
   add_subdirectory(trainer)
 endif()
 
+# The installed package (cmake --install BUILD --prefix DIR): libraries, headers, tools and psa-sslConfig.cmake.
+include(CMakePackageConfigHelpers)
+if(PSA_TRAINER_ONLY)
+  set(PSA_SSL_WITH_PREPROCESS OFF)
+else()
+  set(PSA_SSL_WITH_PREPROCESS ON)
+endif()
+if(TARGET psa_trainer)
+  set(PSA_SSL_WITH_TRAINER ON)
+else()
+  set(PSA_SSL_WITH_TRAINER OFF)
+endif()
+set(PSA_PACKAGE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/psa-ssl)
+install(EXPORT psa-ssl-targets NAMESPACE psa:: FILE psa-sslTargets.cmake DESTINATION ${PSA_PACKAGE_DIR})
+configure_package_config_file(cmake/psa-sslConfig.cmake.in ${PROJECT_BINARY_DIR}/psa-sslConfig.cmake INSTALL_DESTINATION ${PSA_PACKAGE_DIR})
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/psa-sslConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/psa-sslConfig.cmake ${PROJECT_BINARY_DIR}/psa-sslConfigVersion.cmake cmake/PsaOpenCV.cmake
+        DESTINATION ${PSA_PACKAGE_DIR})
+
 if(PSA_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
@@ -75,7 +91,7 @@ endif()
 
 if(PSA_TRAINER_ONLY)
   # Targets of data/, augment/ and their tests that need PCL or OpenCV stay out of this build.
-  foreach(target psa_data_pcl psa-augment test_data_pcl bench_read_frames test_psa_augment_cli)
+  foreach(target test_data_pcl bench_read_frames)
     if(TARGET ${target})
       set_target_properties(${target} PROPERTIES EXCLUDE_FROM_ALL ON)
     endif()

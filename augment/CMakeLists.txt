@@ -2,14 +2,17 @@
 # The trainer links it on GPU machines, so it depends on psa_common and psa_data only (no PCL, CGAL, OpenCV).
 file(GLOB PSA_AUGMENT_SOURCES CONFIGURE_DEPENDS src/*.cpp)
 add_library(psa_augment STATIC ${PSA_AUGMENT_SOURCES})
-target_include_directories(psa_augment PUBLIC include)
+psa_public_headers(psa_augment ${CMAKE_CURRENT_SOURCE_DIR}/include)
+psa_install_libraries(psa_augment)
 target_link_libraries(psa_augment PUBLIC psa_common psa_data PRIVATE yaml-cpp)
 psa_embed_text(TARGET psa_augment NAME augment_default_pipeline_yaml FILE configs/default.yaml)
 
 add_executable(psa-augment-bench bench/bench_beam_render.cpp)
 target_link_libraries(psa-augment-bench PRIVATE psa_augment)
 
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tools/psa_augment.cpp)
+# The preview tool reads PCD/PLY and writes PNGs: it needs PCL and OpenCV, which the trainer-only build leaves out.
+if(NOT PSA_TRAINER_ONLY)
   add_executable(psa-augment tools/psa_augment.cpp)
   target_link_libraries(psa-augment PRIVATE psa_augment psa_data_pcl psa::opencv CLI11::CLI11)
+  psa_install_tools(psa-augment)
 endif()

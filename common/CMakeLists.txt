@@ -15,7 +15,9 @@ add_library(psa_common STATIC
   src/progress.cpp
   src/stale_temporaries.cpp
 )
-target_include_directories(psa_common PUBLIC include ${CMAKE_CURRENT_BINARY_DIR}/generated)
+psa_public_headers(psa_common ${CMAKE_CURRENT_SOURCE_DIR}/include)
+psa_public_headers(psa_common ${CMAKE_CURRENT_BINARY_DIR}/generated)  # version.hpp
+psa_install_libraries(psa_common)
 target_link_libraries(psa_common
   PUBLIC CLI11::CLI11 Threads::Threads
   PRIVATE yaml-cpp PkgConfig::XXHASH)

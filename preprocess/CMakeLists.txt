@@ -1,7 +1,8 @@
 # psa_preprocess: ground segmentation, clustering, cluster filters and box fitting.
 file(GLOB_RECURSE PSA_PREPROCESS_SOURCES CONFIGURE_DEPENDS src/*.cpp)
 add_library(psa_preprocess STATIC ${PSA_PREPROCESS_SOURCES})
-target_include_directories(psa_preprocess PUBLIC include)
+psa_public_headers(psa_preprocess ${CMAKE_CURRENT_SOURCE_DIR}/include)
+psa_install_libraries(psa_preprocess)
 target_link_libraries(psa_preprocess PUBLIC psa_common psa_data Eigen3::Eigen nlohmann_json::nlohmann_json
   PRIVATE CGAL::CGAL ${PCL_LIBRARIES})
 target_include_directories(psa_preprocess SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})

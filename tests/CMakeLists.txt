@@ -18,11 +18,11 @@ target_compile_definitions(psa_test_support PRIVATE
   PSA_DEFAULT_SHARED_DIR="${PSA_SHARED_DIR}" PSA_DEFAULT_BIN_DIR="${PROJECT_BINARY_DIR}/bin")
 
 # One folder per area; each has its own CMakeLists.txt.
-foreach(area common cache data synth preprocess boxes trainer augment viz fuzz reliability)
+foreach(area common cache data synth preprocess boxes trainer augment viz fuzz reliability install)
   if(area STREQUAL "trainer" AND NOT TARGET psa_trainer)
     continue()  # -DPSA_BUILD_TRAINER=OFF
   endif()
-  if(PSA_TRAINER_ONLY AND area MATCHES "^(preprocess|boxes|viz|fuzz|reliability)$")
+  if(PSA_TRAINER_ONLY AND area MATCHES "^(preprocess|boxes|viz|fuzz|reliability|install)$")
     continue()  # the trainer-only (GPU) build has no PCL, CGAL or OpenCV
   endif()
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)

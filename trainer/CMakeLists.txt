@@ -4,7 +4,8 @@
 # only the autograd/module TUs pull in the heavy ones.
 file(GLOB_RECURSE PSA_TRAINER_SOURCES CONFIGURE_DEPENDS src/*.cpp)
 add_library(psa_trainer STATIC ${PSA_TRAINER_SOURCES})
-target_include_directories(psa_trainer PUBLIC include)
+psa_public_headers(psa_trainer ${CMAKE_CURRENT_SOURCE_DIR}/include)
+psa_install_libraries(psa_trainer)
 # psa_data (frame readers) and psa_augment (views) carry no PCL/CGAL/OpenCV either, so the trainer stays buildable
 # against a CUDA libtorch with only Eigen, yaml-cpp and nlohmann-json besides.
 target_link_libraries(psa_trainer PUBLIC psa_common psa_data psa_augment torch)

@@ -2,7 +2,8 @@
 # SemanticKITTI-layout dataset writer behind psa-synth.
 file(GLOB PSA_SYNTH_SOURCES CONFIGURE_DEPENDS src/*.cpp)
 add_library(psa_synth STATIC ${PSA_SYNTH_SOURCES})
-target_include_directories(psa_synth PUBLIC include)
+psa_public_headers(psa_synth ${CMAKE_CURRENT_SOURCE_DIR}/include)
+psa_install_libraries(psa_synth)
 target_link_libraries(psa_synth PUBLIC psa_data psa_common Threads::Threads)
 
 # Benchmark and statistics helpers (not tests): scripts/bench_synth.sh and scripts/synth_stats.sh run them.

@@ -7,3 +7,4 @@ target_link_libraries(psa-inspect PRIVATE psa_common psa_data nlohmann_json::nlo
 if(NOT PSA_TRAINER_ONLY)
   target_link_libraries(psa-inspect PRIVATE psa_data_pcl)
 endif()
+psa_install_tools(psa-inspect)

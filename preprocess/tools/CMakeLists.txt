@@ -13,3 +13,4 @@ endif()
 
 # Box fitting and viewing tools (psa-fitboxes, psa-view).
 include(${CMAKE_CURRENT_SOURCE_DIR}/boxes.cmake OPTIONAL)
+psa_install_tools(psa-ground psa-cluster)

@@ -2,7 +2,8 @@
 # OpenCV header reaches the users of this library.
 file(GLOB_RECURSE PSA_VIZ_SOURCES CONFIGURE_DEPENDS src/*.cpp)
 add_library(psa_viz STATIC ${PSA_VIZ_SOURCES})
-target_include_directories(psa_viz PUBLIC include)
+psa_public_headers(psa_viz ${CMAKE_CURRENT_SOURCE_DIR}/include)
+psa_install_libraries(psa_viz)
 target_link_libraries(psa_viz PUBLIC psa_common psa_data PRIVATE psa::opencv)
 
 # Plot tools (loss curves, confusion matrices), one .cmake fragment each.

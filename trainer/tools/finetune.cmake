@@ -8,3 +8,4 @@ add_executable(bench_finetune_step ${CMAKE_CURRENT_SOURCE_DIR}/bench/bench_finet
 target_link_libraries(bench_finetune_step PRIVATE psa_trainer)
 add_executable(psa-probe ${CMAKE_CURRENT_LIST_DIR}/psa_probe.cpp)
 target_link_libraries(psa-probe PRIVATE psa_trainer)
+psa_install_tools(psa-finetune psa-eval psa-probe)

@@ -4,3 +4,4 @@ target_link_libraries(psa-train PRIVATE psa_trainer)
 
 add_executable(bench_pretrain_step ${CMAKE_CURRENT_SOURCE_DIR}/bench/bench_pretrain_step.cpp)
 target_link_libraries(bench_pretrain_step PRIVATE psa_trainer)
+psa_install_tools(psa-train)
