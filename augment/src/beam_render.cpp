@@ -144,62 +144,79 @@ struct CornerGrid {
   double column_azimuth(int column) const { return kPi * (1.0 - 2.0 * column / columns); }
 };
 
-}  // namespace
+// Everything that maps a direction to a pixel and back for one sensor and one set of parameters.
+struct Projection {
+  const data::SensorModel& sensor;
+  const RenderParams& params;
+  int rows, columns;
+  bool centre;      // PixelSampling::centre: beam elevations and column centres; else the reference's corner grid
+  bool use_rings;   // rows from the source cloud's ring column
+  RingBoundaries rings;
+  CornerGrid grid;
+  RingTable ring_table;
+  ColumnTable column_table;
+  float dz, min_range, max_range;  // height offset and range limits, m
 
-Rendering render_beam_pattern(const Scene& scene, const data::SensorModel& sensor, const RenderParams& params) {
-  check_inputs(scene, sensor, params);
-  const int rows = sensor.channels, columns = sensor.columns;
-  const bool centre = params.sampling == PixelSampling::centre;
-  const RingBoundaries rings(sensor);
-  const CornerGrid grid(sensor);
-  const float dz = static_cast<float>(params.height_offset_m);
-  const float min_range = static_cast<float>(sensor.min_range_m), max_range = static_cast<float>(sensor.max_range_m);
-  const RingTable ring_table(rings);
-  const ColumnTable column_table(columns);
-  const bool use_rings = params.rows_from_source_rings && scene.cloud.has_ring();
+  Projection(const Scene& scene, const data::SensorModel& s, const RenderParams& p)
+      : sensor(s), params(p), rows(s.channels), columns(s.columns), centre(p.sampling == PixelSampling::centre),
+        use_rings(p.rows_from_source_rings && scene.cloud.has_ring()), rings(s), grid(s), ring_table(rings),
+        column_table(s.columns), dz(static_cast<float>(p.height_offset_m)), min_range(static_cast<float>(s.min_range_m)),
+        max_range(static_cast<float>(s.max_range_m)) {}
 
-  // z-buffer: range bits in the high word (non-negative floats order like their bit patterns), source index in
-  // the low word, so one min() keeps the nearest point and breaks ties by the lower index.
-  std::vector<std::uint64_t> zbuffer(static_cast<std::size_t>(rows) * static_cast<std::size_t>(columns), kEmptyPixel);
-  const auto& c = scene.cloud;
-  const std::size_t n = c.size();
-  for (std::size_t i = 0; i < n; ++i) {
-    const float x = c.x[i], y = c.y[i], z = c.z[i] - dz;
-    const float d = std::sqrt(x * x + y * y + z * z);
-    if (!(d >= min_range && d < max_range)) continue;
+  // The pixel of source point i, or false when it is out of range or outside the rows.
+  bool pixel_of(const PointCloud& c, std::size_t i, float x, float y, float z, float d, std::size_t& pixel) const {
+    if (!(d >= min_range && d < max_range)) return false;
     int row, column;
     if (use_rings) {
       row = c.ring[i];
-      if (row >= rows) continue;
+      if (row >= rows) return false;
       column = column_table.column(x, y);
     } else if (centre) {
       row = ring_table.ring(static_cast<double>(z / d));
-      if (row < 0) continue;
+      if (row < 0) return false;
       column = column_table.column(x, y);
     } else {
       const long v = grid.row(std::asin(static_cast<double>(z / d)));
-      if (v < 0 || v >= rows) continue;
+      if (v < 0 || v >= rows) return false;
       row = static_cast<int>(v);
       column = grid.column(std::atan2(y, x));
     }
-    const std::size_t pixel = static_cast<std::size_t>(row) * columns + column;
+    pixel = static_cast<std::size_t>(row) * columns + column;
+    return true;
+  }
+};
+
+// The nearest source point per pixel. A key holds the range bits in its high word (non-negative floats order like
+// their bit patterns) and the source index in its low word, so one min() keeps the nearest point and breaks ties by
+// the lower index.
+std::vector<std::uint64_t> nearest_per_pixel(const Scene& scene, const Projection& projection) {
+  std::vector<std::uint64_t> zbuffer(static_cast<std::size_t>(projection.rows) * static_cast<std::size_t>(projection.columns), kEmptyPixel);
+  const auto& c = scene.cloud;
+  for (std::size_t i = 0; i < c.size(); ++i) {
+    const float x = c.x[i], y = c.y[i], z = c.z[i] - projection.dz;
+    const float d = std::sqrt(x * x + y * y + z * z);
+    std::size_t pixel = 0;
+    if (!projection.pixel_of(c, i, x, y, z, d, pixel)) continue;
     const std::uint64_t key = (static_cast<std::uint64_t>(std::bit_cast<std::uint32_t>(d)) << 32) | i;
     if (key < zbuffer[pixel]) zbuffer[pixel] = key;
   }
+  return zbuffer;
+}
 
+// One point per filled pixel, on the pixel's direction at the winner's range, in pixel order.
+void emit_points(const std::vector<std::uint64_t>& zbuffer, const Projection& projection, Rendering& out) {
+  const int rows = projection.rows, columns = projection.columns;
   std::vector<double> cos_az(columns), sin_az(columns), cos_el(rows), sin_el(rows);
   for (int col = 0; col < columns; ++col) {
-    const double a = centre ? sensor.azimuth_rad(col) : grid.column_azimuth(col);
+    const double a = projection.centre ? projection.sensor.azimuth_rad(col) : projection.grid.column_azimuth(col);
     cos_az[col] = std::cos(a);
     sin_az[col] = std::sin(a);
   }
   for (int r = 0; r < rows; ++r) {
-    const double e = centre ? sensor.elevation_rad(r) : grid.row_elevation(r);
+    const double e = projection.centre ? projection.sensor.elevation_rad(r) : projection.grid.row_elevation(r);
     cos_el[r] = std::cos(e);
     sin_el[r] = std::sin(e);
   }
-
-  Rendering out;
   out.rows = rows;
   out.columns = columns;
   const std::size_t filled = static_cast<std::size_t>(
@@ -218,65 +235,91 @@ Rendering render_beam_pattern(const Scene& scene, const data::SensorModel& senso
     out.source.push_back(static_cast<std::uint32_t>(key & 0xffffffffu));
     out.x.push_back(static_cast<float>(d * cos_el[r] * cos_az[col]));
     out.y.push_back(static_cast<float>(d * cos_el[r] * sin_az[col]));
-    out.z.push_back(static_cast<float>(d * sin_el[r]) + dz);
+    out.z.push_back(static_cast<float>(d * sin_el[r]) + projection.dz);
     out.ring.push_back(static_cast<std::uint16_t>(r));
     out.pixel.push_back(static_cast<std::uint32_t>(p));
   }
+}
 
-  // Mean displacement of each box's rendered points, for BoxCentreMode::follow_points.
-  std::vector<double> shift(scene.boxes.size() * 3, 0.0);
-  std::vector<std::size_t> followers(scene.boxes.size(), 0);
-  if (params.box_centres == BoxCentreMode::follow_points && !scene.boxes.empty()) {
-    std::unordered_map<std::int32_t, std::size_t> slot;
-    for (std::size_t b = 0; b < scene.boxes.size(); ++b) slot[scene.boxes[b].cluster] = b;
-    for (std::size_t k = 0; k < out.source.size(); ++k) {
-      const auto src = out.source[k];
-      if (scene.cluster[src] < 0) continue;
-      const auto it = slot.find(scene.cluster[src]);
-      if (it == slot.end()) continue;
-      const std::size_t b = it->second;
-      shift[3 * b] += out.x[k] - c.x[src];
-      shift[3 * b + 1] += out.y[k] - c.y[src];
-      shift[3 * b + 2] += out.z[k] - c.z[src];
-      ++followers[b];
-    }
+// Per box, the summed displacement of its rendered points (3 values) and their count, for
+// BoxCentreMode::follow_points.
+struct PointShifts {
+  std::vector<double> sum;
+  std::vector<std::size_t> count;
+};
+
+PointShifts shifts_of_box_points(const Scene& scene, const Rendering& out) {
+  PointShifts shifts{std::vector<double>(scene.boxes.size() * 3, 0.0), std::vector<std::size_t>(scene.boxes.size(), 0)};
+  std::unordered_map<std::int32_t, std::size_t> box_of_cluster;
+  for (std::size_t b = 0; b < scene.boxes.size(); ++b) box_of_cluster[scene.boxes[b].cluster] = b;
+  const auto& c = scene.cloud;
+  for (std::size_t k = 0; k < out.source.size(); ++k) {
+    const auto src = out.source[k];
+    if (scene.cluster[src] < 0) continue;
+    const auto it = box_of_cluster.find(scene.cluster[src]);
+    if (it == box_of_cluster.end()) continue;
+    const std::size_t b = it->second;
+    shifts.sum[3 * b] += out.x[k] - c.x[src];
+    shifts.sum[3 * b + 1] += out.y[k] - c.y[src];
+    shifts.sum[3 * b + 2] += out.z[k] - c.z[src];
+    ++shifts.count[b];
   }
+  return shifts;
+}
 
+// A box centre snapped to the pixel grid at its range, as the reference moves box centres (no FoV filter: outside
+// the beams only the azimuth snaps).
+void snap_centre(Box3D& b, const Projection& projection) {
+  const double z = b.cz - projection.params.height_offset_m;
+  const double horizontal = std::hypot(b.cx, b.cy), d = std::hypot(horizontal, z);
+  if (!(d > 0)) return;
+  const double azimuth = std::atan2(b.cy, b.cx);
+  double el = std::atan2(z, horizontal), az = azimuth;
+  if (projection.centre) {
+    const int r = projection.rings.ring(z / d);
+    if (r >= 0) el = projection.sensor.elevation_rad(r);
+    az = projection.sensor.azimuth_rad(projection.sensor.column_of(azimuth));
+  } else {
+    el = projection.grid.row_elevation(projection.grid.row(el));
+    az = projection.grid.column_azimuth(projection.grid.column(azimuth));
+  }
+  b.cx = d * std::cos(el) * std::cos(az);
+  b.cy = d * std::cos(el) * std::sin(az);
+  b.cz = d * std::sin(el) + projection.params.height_offset_m;
+}
+
+// The boxes of the rendering: kept, moved with their points' mean displacement, or snapped to the grid.
+void move_boxes(const Scene& scene, const Projection& projection, Rendering& out) {
+  const BoxCentreMode mode = projection.params.box_centres;
+  PointShifts shifts;
+  if (mode == BoxCentreMode::follow_points && !scene.boxes.empty()) shifts = shifts_of_box_points(scene, out);
   out.boxes.reserve(scene.boxes.size());
   for (std::size_t bi = 0; bi < scene.boxes.size(); ++bi) {
     Box3D b = scene.boxes[bi].box;
-    if (params.box_centres == BoxCentreMode::keep) {
+    if (mode == BoxCentreMode::keep) {
       out.boxes.push_back(b);
       continue;
     }
-    if (followers[bi] > 0) {
-      const double n = static_cast<double>(followers[bi]);
-      b.cx += shift[3 * bi] / n;
-      b.cy += shift[3 * bi + 1] / n;
-      b.cz += shift[3 * bi + 2] / n;
-      out.boxes.push_back(b);
-      continue;
-    }
-    const double z = b.cz - params.height_offset_m;
-    const double horizontal = std::hypot(b.cx, b.cy), d = std::hypot(horizontal, z);
-    if (d > 0) {
-      const double azimuth = std::atan2(b.cy, b.cx);
-      double el = std::atan2(z, horizontal), az = azimuth;
-      if (centre) {
-        // Boxes are not filtered by FoV (reference); outside the beams only the azimuth snaps.
-        const int r = rings.ring(z / d);
-        if (r >= 0) el = sensor.elevation_rad(r);
-        az = sensor.azimuth_rad(sensor.column_of(azimuth));
-      } else {
-        el = grid.row_elevation(grid.row(el));
-        az = grid.column_azimuth(grid.column(azimuth));
-      }
-      b.cx = d * std::cos(el) * std::cos(az);
-      b.cy = d * std::cos(el) * std::sin(az);
-      b.cz = d * std::sin(el) + params.height_offset_m;
+    if (!shifts.count.empty() && shifts.count[bi] > 0) {
+      const double n = static_cast<double>(shifts.count[bi]);
+      b.cx += shifts.sum[3 * bi] / n;
+      b.cy += shifts.sum[3 * bi + 1] / n;
+      b.cz += shifts.sum[3 * bi + 2] / n;
+    } else {
+      snap_centre(b, projection);
     }
     out.boxes.push_back(b);
   }
+}
+
+}  // namespace
+
+Rendering render_beam_pattern(const Scene& scene, const data::SensorModel& sensor, const RenderParams& params) {
+  check_inputs(scene, sensor, params);
+  const Projection projection(scene, sensor, params);
+  Rendering out;
+  emit_points(nearest_per_pixel(scene, projection), projection, out);
+  move_boxes(scene, projection, out);
   return out;
 }
 
