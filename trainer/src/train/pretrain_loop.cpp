@@ -97,183 +97,263 @@ c10::Device resolve_device(const std::string& name) {
   return device;
 }
 
-PretrainResult run_pretraining(const PretrainConfig& config, const PretrainDataPaths& paths, const RunDirectory& run,
-                               const Collectives& collectives, const PretrainRunOptions& options, const PretrainHooks& hooks) {
-  config.validate();
-  const bool writer = collectives.rank() == 0 && run.writer();
-  const c10::Device device = resolve_device(config.run.device);
-  set_compute_threads(config.run.threads);
+namespace {
 
-  const PretrainDataset dataset(paths, config.data);
-  PretrainLoaderParams loader_params;
-  loader_params.batch_size = config.optim.batch_size;
-  loader_params.rank = collectives.rank();
-  loader_params.world_size = collectives.world_size();
-  loader_params.workers = config.run.workers;
-  loader_params.prefetch_batches = config.run.prefetch_batches;
-  loader_params.epochs = config.optim.max_steps > 0 ? 0 : config.optim.epochs;
-  const std::int64_t iters_per_epoch = [&] {
-    PretrainLoaderParams probe = loader_params;
-    probe.workers = 0;  // no threads: only the epoch length is needed before the start position is known
-    return PretrainLoader(dataset, probe).iters_per_epoch();
-  }();
+PretrainLoaderParams loader_params_of(const PretrainConfig& config, const Collectives& collectives) {
+  PretrainLoaderParams p;
+  p.batch_size = config.optim.batch_size;
+  p.rank = collectives.rank();
+  p.world_size = collectives.world_size();
+  p.workers = config.run.workers;
+  p.prefetch_batches = config.run.prefetch_batches;
+  p.epochs = config.optim.max_steps > 0 ? 0 : config.optim.epochs;
+  return p;
+}
 
-  PretrainResult result;
-  result.total_steps = config.optim.max_steps > 0 ? config.optim.max_steps : config.optim.epochs * iters_per_epoch;
-  CosineScheduleParams schedule_params;
-  schedule_params.base_lr = config.optim.sgd.lr;
-  schedule_params.eta_min_ratio = config.optim.eta_min_ratio;
-  schedule_params.total_steps = result.total_steps;
-  schedule_params.steps_per_epoch = iters_per_epoch;
-  schedule_params.warmup_steps = config.optim.warmup_steps;
-  schedule_params.stepping = parse_schedule_stepping(config.optim.schedule);
-  const CosineSchedule schedule(schedule_params);
+// Batches per epoch for this rank; a loader without threads suffices before the start position is known.
+std::int64_t epoch_length(const PretrainDataset& dataset, PretrainLoaderParams params) {
+  params.workers = 0;
+  return PretrainLoader(dataset, params).iters_per_epoch();
+}
 
-  at::manual_seed(config.run.seed);
-  PretrainModel model(config.model);
-  model->to(device);
-  const std::vector<at::Tensor> parameters = model->trainable_parameters();
-  const std::unique_ptr<torch::optim::SGD> optimizer = make_sgd(parameters, config.optim.sgd);
-  TrainingStateRefs refs;
-  refs.modules = {{"model", model.get()}};
-  refs.optimizer = optimizer.get();
+CosineSchedule schedule_of(const PretrainConfig& config, std::int64_t total_steps, std::int64_t iters_per_epoch) {
+  CosineScheduleParams p;
+  p.base_lr = config.optim.sgd.lr;
+  p.eta_min_ratio = config.optim.eta_min_ratio;
+  p.total_steps = total_steps;
+  p.steps_per_epoch = iters_per_epoch;
+  p.warmup_steps = config.optim.warmup_steps;
+  p.stepping = parse_schedule_stepping(config.optim.schedule);
+  return CosineSchedule(p);
+}
 
-  const std::string config_yaml = config.to_yaml();
-  const std::uint64_t config_hash = config.trajectory_hash();
-  std::int64_t step = 0, epoch = 0, batch_in_epoch = 0;
-  if (options.resume) {
-    if (const auto info = resume_from_newest(run, refs, config_hash, config_yaml)) {
-      step = result.resumed_from = info->step;
-      epoch = info->epoch;
-      batch_in_epoch = info->batch_in_epoch;
-      log::info("resuming at step " + std::to_string(step) + " (epoch " + std::to_string(epoch) + ", batch " +
-                std::to_string(batch_in_epoch) + ")");
-    }
+// Wall-clock marks of one step: before the batch, after it arrived, after forward, after backward, after update.
+struct StepTimes {
+  Clock::time_point start, loaded, forward, backward, updated;
+};
+
+// One optimisation step's outcome, for the log and the progress line.
+struct StepRecord {
+  std::int64_t step = 0;
+  const PretrainBatch* batch = nullptr;
+  PretrainStepOutput out;
+  double grad_norm = 0, lr = 0;
+  StepTimes times;
+};
+
+nlohmann::json log_record(const StepRecord& r) {
+  const PretrainBatch& batch = *r.batch;
+  const PretrainStepOutput& out = r.out;
+  return {{"step", r.step},
+          {"epoch", batch.epoch},
+          {"batch", batch.batch_in_epoch},
+          {"lr", r.lr},
+          {"loss", out.loss_total},
+          {"loss_contrastive", out.loss_contrastive},
+          {"loss_box", out.loss_box},
+          {"loss_delta", out.loss_delta},
+          {"accuracy", out.accuracy},
+          {"cos_positive", out.positive_cosine},
+          {"cos_negative", out.negative_cosine},
+          {"grad_norm", r.grad_norm},
+          {"ms_data", ms_between(r.times.start, r.times.loaded)},
+          {"ms_forward", ms_between(r.times.loaded, r.times.forward)},
+          {"ms_backward", ms_between(r.times.forward, r.times.backward)},
+          {"ms_step", ms_between(r.times.backward, r.times.updated)},
+          {"ms_load", batch.load_ms},
+          {"scenes", batch.scenes()},
+          {"voxels_query", out.query_voxels},
+          {"voxels_key", out.key_voxels},
+          {"clusters", out.segments},
+          {"foreground_voxels", out.foreground_voxels},
+          {"replacements", batch.replacements},
+          {"skipped_bad", batch.skipped_bad}};
+}
+
+// The state of one pretraining run in this process: data, model, optimiser, schedule and position.
+class PretrainRun {
+ public:
+  PretrainRun(const PretrainConfig& config, const PretrainDataPaths& paths, const RunDirectory& run, const Collectives& collectives,
+              const PretrainRunOptions& options, const PretrainHooks& hooks)
+      : config_(config), run_(run), collectives_(collectives), options_(options), hooks_(hooks),
+        writer_(collectives.rank() == 0 && run.writer()), device_(resolve_device(config.run.device)),
+        dataset_((set_compute_threads(config.run.threads), PretrainDataset(paths, config.data))),
+        loader_params_(loader_params_of(config, collectives)), iters_per_epoch_(epoch_length(dataset_, loader_params_)),
+        total_steps_(config.optim.max_steps > 0 ? config.optim.max_steps : config.optim.epochs * iters_per_epoch_),
+        schedule_(schedule_of(config, total_steps_, iters_per_epoch_)), model_((at::manual_seed(config.run.seed), config.model)),
+        config_yaml_(config.to_yaml()), config_hash_(config.trajectory_hash()) {
+    model_->to(device_);
+    parameters_ = model_->trainable_parameters();
+    optimizer_ = make_sgd(parameters_, config.optim.sgd);
+    refs_.modules = {{"model", model_.get()}};
+    refs_.optimizer = optimizer_.get();
   }
-  if (result.resumed_from < 0 && !config.run.init_from.empty()) {
+
+  PretrainResult run() {
+    result_.total_steps = total_steps_;
+    restore_or_initialise();
+    if (writer_) run_.write_config(config_yaml_);
+    if (writer_) log_.emplace(run_.log_file(), result_.resumed_from >= 0 ? std::optional<std::int64_t>(step_) : std::nullopt);
+    if (hooks_.model_ready) hooks_.model_ready(*model_);
+    train_until_done();
+    finish();
+    return result_;
+  }
+
+ private:
+  // Continue from the newest checkpoint (--resume), else warm-start the model from run.init_from if given.
+  void restore_or_initialise() {
+    if (options_.resume) {
+      if (const auto info = resume_from_newest(run_, refs_, config_hash_, config_yaml_)) {
+        step_ = result_.resumed_from = info->step;
+        epoch_ = info->epoch;
+        batch_in_epoch_ = info->batch_in_epoch;
+        log::info("resuming at step " + std::to_string(step_) + " (epoch " + std::to_string(epoch_) + ", batch " +
+                  std::to_string(batch_in_epoch_) + ")");
+      }
+    }
+    if (result_.resumed_from >= 0 || config_.run.init_from.empty()) return;
     // A warm start: the model state only; optimiser momentum, schedule, step and data order are this run's own.
-    const std::filesystem::path source = init_checkpoint(config.run.init_from);
+    const std::filesystem::path source = init_checkpoint(config_.run.init_from);
     TrainingStateRefs model_only;
-    model_only.modules = refs.modules;
+    model_only.modules = refs_.modules;
     model_only.restore_generators = false;
     const TrainingStateInfo from = restore_training_state(source, model_only);
     const auto method = from.extra.find("method");
     log::info("model initialised from " + source.string() + " (step " + std::to_string(from.step) +
               (method != from.extra.end() ? ", method " + method->second : std::string()) + ")");
   }
-  if (writer) run.write_config(config_yaml);
-  std::optional<JsonlLog> log_file;
-  if (writer) log_file.emplace(run.log_file(), result.resumed_from >= 0 ? std::optional<std::int64_t>(step) : std::nullopt);
-  if (hooks.model_ready) hooks.model_ready(*model);
 
-  auto save = [&](std::int64_t at_step) {
-    if (!writer) return;
+  void save(std::int64_t at_step) const {
+    if (!writer_) return;
     TrainingStateInfo info;
     info.step = at_step;
-    info.epoch = epoch;
-    info.batch_in_epoch = batch_in_epoch;
-    info.seed = config.run.seed;
-    info.config_hash = config_hash;
-    info.extra["method"] = config.method;
-    run.write_checkpoint(at_step, serialize_training_state(refs, info), config.run.keep_checkpoints);
-  };
+    info.epoch = epoch_;
+    info.batch_in_epoch = batch_in_epoch_;
+    info.seed = config_.run.seed;
+    info.config_hash = config_hash_;
+    info.extra["method"] = config_.method;
+    run_.write_checkpoint(at_step, serialize_training_state(refs_, info), config_.run.keep_checkpoints);
+  }
 
-  loader_params.start_epoch = epoch;
-  loader_params.start_batch = batch_in_epoch;
-  PretrainLoader loader(dataset, loader_params);
-  const double clip = config.optim.grad_clip;
-  Progress progress("psa-train", static_cast<std::size_t>(std::max<std::int64_t>(result.total_steps - step, 0)),
-                    writer ? progress_mode_for(options.quiet) : ProgressMode::silent);
-  model->train();
-  std::int64_t last_saved = step, steps_here = 0;
-  const auto started = Clock::now();
-  while (step < result.total_steps) {
-    if (options.stop_after_steps > 0 && step >= options.stop_after_steps) break;
-    if (options.stop_requested && options.stop_requested->load()) break;
-    const auto t0 = Clock::now();
-    std::optional<PretrainBatch> batch = loader.next();
-    if (!batch) break;  // the loader's epochs ran out (only without max_steps, where they match total_steps)
-    const auto t1 = Clock::now();
-    optimizer->zero_grad();
-    PretrainStepOutput out = model->forward(*batch, collectives);
-    const auto t2 = Clock::now();
-    if (!std::isfinite(out.loss_total))
-      throw Error("loss is not finite at step " + std::to_string(step + 1) + " (" + std::to_string(out.loss_total) + ")",
-                  {"", frames_of(*batch)});
-    if (hooks.before_backward) hooks.before_backward();
-    out.loss.backward();
-    if (hooks.after_backward) hooks.after_backward();
-    const auto t3 = Clock::now();
-    const double grad_norm = clip_gradient_norm(parameters, clip);
-    if (!std::isfinite(grad_norm))
-      throw Error("gradient norm is not finite at step " + std::to_string(step + 1), {"", frames_of(*batch)});
-    const double lr = schedule.lr_at(step);
-    set_learning_rate(*optimizer, lr);
-    optimizer->step();
-    model->after_step(out, collectives);
-    const auto t4 = Clock::now();
-    ++step;
-    ++steps_here;
-    epoch = batch->epoch;
-    batch_in_epoch = batch->batch_in_epoch + 1;
-    if (batch_in_epoch == iters_per_epoch) {
-      ++epoch;
-      batch_in_epoch = 0;
+  void train_until_done() {
+    loader_params_.start_epoch = epoch_;
+    loader_params_.start_batch = batch_in_epoch_;
+    PretrainLoader loader(dataset_, loader_params_);
+    Progress progress("psa-train", static_cast<std::size_t>(std::max<std::int64_t>(total_steps_ - step_, 0)),
+                      writer_ ? progress_mode_for(options_.quiet) : ProgressMode::silent);
+    model_->train();
+    last_saved_ = step_;
+    started_ = Clock::now();
+    while (step_ < total_steps_) {
+      if (options_.stop_after_steps > 0 && step_ >= options_.stop_after_steps) break;
+      if (options_.stop_requested && options_.stop_requested->load()) break;
+      StepRecord record;
+      record.times.start = Clock::now();
+      std::optional<PretrainBatch> batch = loader.next();
+      if (!batch) break;  // the loader's epochs ran out (only without max_steps, where they match total_steps)
+      record.batch = &*batch;
+      train_step(record);
+      after_step(record, progress);
     }
-    result.last_loss = out.loss_total;
+    progress.finish();
+  }
 
-    const bool last = step == result.total_steps || step == options.stop_after_steps;
-    if (log_file && (step % config.run.log_every == 0 || last)) {
-      nlohmann::json record = {{"step", step},
-                               {"epoch", batch->epoch},
-                               {"batch", batch->batch_in_epoch},
-                               {"lr", lr},
-                               {"loss", out.loss_total},
-                               {"loss_contrastive", out.loss_contrastive},
-                               {"loss_box", out.loss_box},
-                               {"loss_delta", out.loss_delta},
-                               {"accuracy", out.accuracy},
-                               {"cos_positive", out.positive_cosine},
-                               {"cos_negative", out.negative_cosine},
-                               {"grad_norm", grad_norm},
-                               {"ms_data", ms_between(t0, t1)},
-                               {"ms_forward", ms_between(t1, t2)},
-                               {"ms_backward", ms_between(t2, t3)},
-                               {"ms_step", ms_between(t3, t4)},
-                               {"ms_load", batch->load_ms},
-                               {"scenes", batch->scenes()},
-                               {"voxels_query", out.query_voxels},
-                               {"voxels_key", out.key_voxels},
-                               {"clusters", out.segments},
-                               {"foreground_voxels", out.foreground_voxels},
-                               {"replacements", batch->replacements},
-                               {"skipped_bad", batch->skipped_bad}};
-      if (model->config().queue_size > 0) {
-        const EmbeddingSpread spread = model->queue_spread();
+  // Forward, backward, clipping and the update for the batch in `r`, with the checks that name its frames.
+  void train_step(StepRecord& r) {
+    r.times.loaded = Clock::now();
+    optimizer_->zero_grad();
+    r.out = model_->forward(*r.batch, collectives_);
+    r.times.forward = Clock::now();
+    if (!std::isfinite(r.out.loss_total))
+      throw Error("loss is not finite at step " + std::to_string(step_ + 1) + " (" + std::to_string(r.out.loss_total) + ")",
+                  {"", frames_of(*r.batch)});
+    if (hooks_.before_backward) hooks_.before_backward();
+    r.out.loss.backward();
+    if (hooks_.after_backward) hooks_.after_backward();
+    r.times.backward = Clock::now();
+    r.grad_norm = clip_gradient_norm(parameters_, config_.optim.grad_clip);
+    if (!std::isfinite(r.grad_norm))
+      throw Error("gradient norm is not finite at step " + std::to_string(step_ + 1), {"", frames_of(*r.batch)});
+    r.lr = schedule_.lr_at(step_);
+    set_learning_rate(*optimizer_, r.lr);
+    optimizer_->step();
+    model_->after_step(r.out, collectives_);
+    r.times.updated = Clock::now();
+  }
+
+  // Position, log line, progress and the periodic checkpoint after a step.
+  void after_step(StepRecord& r, Progress& progress) {
+    r.step = ++step_;
+    ++steps_here_;
+    epoch_ = r.batch->epoch;
+    batch_in_epoch_ = r.batch->batch_in_epoch + 1;
+    if (batch_in_epoch_ == iters_per_epoch_) {
+      ++epoch_;
+      batch_in_epoch_ = 0;
+    }
+    result_.last_loss = r.out.loss_total;
+    const bool last = step_ == total_steps_ || step_ == options_.stop_after_steps;
+    if (log_ && (step_ % config_.run.log_every == 0 || last)) {
+      nlohmann::json record = log_record(r);
+      if (model_->config().queue_size > 0) {
+        const EmbeddingSpread spread = model_->queue_spread();
         record["queue_cosine"] = spread.mean_cosine;
         record["queue_rank"] = spread.effective_rank;
       }
-      log_file->append(record);
+      log_->append(record);
     }
-    progress.set_status(format_status(out, lr));
+    progress.set_status(format_status(r.out, r.lr));
     progress.advance();
-    if (config.run.checkpoint_every > 0 && step % config.run.checkpoint_every == 0) {
-      save(step);
-      last_saved = step;
+    if (config_.run.checkpoint_every > 0 && step_ % config_.run.checkpoint_every == 0) {
+      save(step_);
+      last_saved_ = step_;
     }
   }
-  progress.finish();
-  if (step != last_saved || (result.resumed_from < 0 && step == 0)) save(step);
-  const double seconds = std::chrono::duration<double>(Clock::now() - started).count();
-  result.steps = step;
-  result.steps_per_second = seconds > 0 ? static_cast<double>(steps_here) / seconds : 0;
-  result.skipped_frames = static_cast<std::int64_t>(dataset.skipped_at_open().size()) + dataset.skipped_at_load();
-  result.finished = step >= result.total_steps;
-  if (result.finished && writer) {
-    result.backbone = run.export_file("backbone.pt");
-    save_checkpoint(*model->backbone(), result.backbone);
+
+  // The final checkpoint, the result and, for a finished run, backbone.pt.
+  void finish() {
+    if (step_ != last_saved_ || (result_.resumed_from < 0 && step_ == 0)) save(step_);
+    const double seconds = std::chrono::duration<double>(Clock::now() - started_).count();
+    result_.steps_per_second = seconds > 0 ? static_cast<double>(steps_here_) / seconds : 0;
+    result_.steps = step_;
+    result_.skipped_frames = static_cast<std::int64_t>(dataset_.skipped_at_open().size()) + dataset_.skipped_at_load();
+    result_.finished = step_ >= total_steps_;
+    if (result_.finished && writer_) {
+      result_.backbone = run_.export_file("backbone.pt");
+      save_checkpoint(*model_->backbone(), result_.backbone);
+    }
   }
-  return result;
+
+  const PretrainConfig& config_;
+  const RunDirectory& run_;
+  const Collectives& collectives_;
+  const PretrainRunOptions& options_;
+  const PretrainHooks& hooks_;
+  const bool writer_;
+  const c10::Device device_;
+  const PretrainDataset dataset_;
+  PretrainLoaderParams loader_params_;
+  const std::int64_t iters_per_epoch_, total_steps_;
+  const CosineSchedule schedule_;
+  PretrainModel model_;
+  std::vector<at::Tensor> parameters_;
+  std::unique_ptr<torch::optim::SGD> optimizer_;
+  TrainingStateRefs refs_;
+  const std::string config_yaml_;
+  const std::uint64_t config_hash_;
+  std::optional<JsonlLog> log_;
+  PretrainResult result_;
+  std::int64_t step_ = 0, epoch_ = 0, batch_in_epoch_ = 0, last_saved_ = 0, steps_here_ = 0;
+  Clock::time_point started_;  // first step of this process
+};
+
+}  // namespace
+
+PretrainResult run_pretraining(const PretrainConfig& config, const PretrainDataPaths& paths, const RunDirectory& run,
+                               const Collectives& collectives, const PretrainRunOptions& options, const PretrainHooks& hooks) {
+  config.validate();
+  return PretrainRun(config, paths, run, collectives, options, hooks).run();
 }
 
 }  // namespace psa::trainer::train
