@@ -4,14 +4,13 @@
 
 #include <algorithm>
 #include <filesystem>
-#include <fstream>
-#include <sstream>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "fuzz_support.hpp"
 #include "psa/common/error.hpp"
+#include "test_support.hpp"
 
 namespace fs = std::filesystem;
 
@@ -33,13 +32,6 @@ std::vector<fs::path> inputs_under(const fs::path& dir) {
       if (e.is_regular_file()) files.push_back(e.path());
   std::sort(files.begin(), files.end());
   return files;
-}
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
 }
 
 class FuzzReplay : public testing::TestWithParam<std::string> {};
@@ -64,7 +56,7 @@ TEST(FuzzHarness, OnlyPsaErrorCountsAsCleanRejection) {
   EXPECT_NO_THROW(psa::fuzz::expect_clean_rejection([] { throw psa::Error("malformed"); }));
   EXPECT_THROW(psa::fuzz::expect_clean_rejection([] { throw std::out_of_range("bug"); }), std::out_of_range);
   const auto p = psa::fuzz::write_scratch("probe", std::string("a\0b", 3));
-  EXPECT_EQ(slurp(p), std::string("a\0b", 3));
+  EXPECT_EQ(psa::test::read_bytes(p), std::string("a\0b", 3));
 }
 
 TEST_P(FuzzReplay, SeedsAndRegressionsAreHandled) {
@@ -78,7 +70,7 @@ TEST_P(FuzzReplay, SeedsAndRegressionsAreHandled) {
   // Cut-down versions of each seed as well: truncation is the commonest real-world corruption.
   for (const auto& p : all) {
     SCOPED_TRACE(p.string());
-    const std::string bytes = slurp(p);
+    const std::string bytes = psa::test::read_bytes(p);
     for (std::size_t cut : {bytes.size(), bytes.size() / 2, bytes.size() * 9 / 10, std::size_t{1}}) {
       if (cut > bytes.size()) continue;
       try {
