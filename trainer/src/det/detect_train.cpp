@@ -279,6 +279,75 @@ void set_backbone_frozen(DetectionModelImpl& model, bool frozen) {
   else if (model.is_training()) model.backbone()->train();
 }
 
+namespace {
+
+// One step's results, for the log, the progress line and the loss checks.
+struct DetectStep {
+  StepLosses loss;       // this rank's losses (their scalars summed over ranks where reported)
+  double loss_value = 0;  // the global loss
+  double grad_norm = 0, lr = 0, beta1 = 0;
+  std::int64_t frames = 0, voxels = 0;
+};
+
+// Forward, losses, backward, clipping and the one-cycle AdamW update of this rank's block of the global batch.
+DetectStep train_step(DetectionModelImpl& model, torch::optim::AdamW& optimizer, const std::vector<DetectionSample>& samples,
+                      std::int64_t step, std::int64_t total, const DetectTrainParams& p, const c10::Device& device,
+                      const Collectives& collectives, const DetectHooks& hooks, const std::string& first_frame) {
+  std::vector<const Voxelization*> voxels;
+  for (const DetectionSample& s : samples) voxels.push_back(&s.voxels);
+  const VoxelBatch batch = make_voxel_batch(voxels, at::TensorOptions().dtype(at::kFloat).device(device));
+  optimizer.zero_grad();
+  DetectStep r{detection_losses(model.forward(batch), samples, p, device, collectives)};
+  r.frames = static_cast<std::int64_t>(samples.size());
+  r.voxels = batch.tensor.rows();
+  // Every rank sees the global loss, so a non-finite one stops them all at the same step.
+  r.loss_value = sum_over_ranks(collectives, r.loss.total.item<double>());
+  if (!std::isfinite(r.loss_value)) throw Error("non-finite loss at step " + std::to_string(step + 1) + "; lower train.lr", {"", first_frame});
+  if (hooks.before_backward) hooks.before_backward();
+  r.loss.total.backward();
+  if (hooks.after_backward) hooks.after_backward();
+  std::vector<at::Tensor> trained;
+  for (const at::Tensor& t : model.parameters())
+    if (t.requires_grad()) trained.push_back(t);
+  r.grad_norm = train::clip_gradient_norm(trained, p.grad_clip);
+  r.lr = one_cycle_lr(p, step, total);
+  r.beta1 = one_cycle_beta1(p, step, total);
+  set_adam_schedule(optimizer, r.lr, r.beta1, p.beta2);
+  optimizer.step();
+  return r;
+}
+
+// The log line of step `done`. The loss parts are summed over ranks here, a collective on every rank, which is why
+// every rank calls this at logging steps; objects and frames are this rank's.
+nlohmann::json log_record(const DetectStep& r, std::int64_t done, std::int64_t epoch, bool frozen, const Collectives& collectives) {
+  return {{"step", done},
+          {"epoch", epoch},
+          {"lr", r.lr},
+          {"beta1", r.beta1},
+          {"loss", r.loss_value},
+          {"loss_heatmap", sum_over_ranks(collectives, r.loss.heatmap.item<double>())},
+          {"loss_regression", sum_over_ranks(collectives, r.loss.regression.item<double>())},
+          {"grad_norm", r.grad_norm},
+          {"frozen_backbone", frozen},
+          {"frames", r.frames},
+          {"objects", r.loss.objects},
+          {"voxels", r.voxels}};
+}
+
+void write_checkpoint(const train::RunDirectory& run, const train::TrainingStateRefs& refs, std::uint64_t config_hash,
+                      const DetectTrainParams& p, std::int64_t done, std::int64_t per_epoch) {
+  train::TrainingStateInfo info;
+  info.step = done;
+  info.epoch = done / per_epoch;
+  info.batch_in_epoch = done % per_epoch;
+  info.seed = p.seed;
+  info.config_hash = config_hash;
+  info.extra["tool"] = "psa-detect";
+  run.write_checkpoint(done, train::serialize_training_state(refs, info), p.keep_checkpoints);
+}
+
+}  // namespace
+
 DetectTrainResult run_detection_training(DetectionModelImpl& model, const train::RunDirectory& run, const std::vector<DetectionFrame>& frames,
                                          const DetectConfig& config, std::uint64_t config_hash, const c10::Device& device, bool resume,
                                          bool quiet, const Collectives& collectives, const DetectHooks& hooks) {
@@ -298,8 +367,7 @@ DetectTrainResult run_detection_training(DetectionModelImpl& model, const train:
   std::int64_t start = 0;
   if (resume)
     if (const auto info = train::restore_newest(run, refs, config_hash)) {
-      start = info->step;
-      result.resumed_from = start;
+      start = result.resumed_from = info->step;
       log::info("resuming at step " + std::to_string(start) + " of " + std::to_string(total));
     }
   if (hooks.model_ready) hooks.model_ready(model);
@@ -309,7 +377,6 @@ DetectTrainResult run_detection_training(DetectionModelImpl& model, const train:
   const GtDatabase database = sampling ? build_gt_database(frames, config) : GtDatabase{};
 
   Progress progress("psa-detect", static_cast<std::size_t>(std::max<std::int64_t>(0, total - start)), progress_mode_for(quiet || !run.writer()));
-  const at::TensorOptions float_options = at::TensorOptions().dtype(at::kFloat).device(device);
   std::vector<std::size_t> order;
   std::int64_t cached_epoch = -1;
   model.train();
@@ -319,64 +386,24 @@ DetectTrainResult run_detection_training(DetectionModelImpl& model, const train:
     if (epoch != cached_epoch) order = train::epoch_order(n, p.seed, 0xDE7EC7, epoch), cached_epoch = epoch;
     const bool frozen = step < p.warmup_steps;
     set_backbone_frozen(model, frozen);
-
     const std::size_t global_first = static_cast<std::size_t>(batch_in_epoch) * global_batch;
     const std::size_t first = global_first + static_cast<std::size_t>(collectives.rank()) * static_cast<std::size_t>(p.batch_size);
     const std::vector<DetectionSample> samples = load_batch(frames, order, global_first, first, step, config, sampling ? &database : nullptr);
     const double load_ms = ms_since(step_start);
-    std::vector<const Voxelization*> voxels;
-    for (const DetectionSample& s : samples) voxels.push_back(&s.voxels);
-    const VoxelBatch batch = make_voxel_batch(voxels, float_options);
-    optimizer.zero_grad();
-    const StepLosses loss = detection_losses(model.forward(batch), samples, p, device, collectives);
-    // Every rank sees the global loss, so a non-finite one stops them all at the same step.
-    const double loss_value = sum_over_ranks(collectives, loss.total.item<double>());
-    if (!std::isfinite(loss_value))
-      throw Error("non-finite loss at step " + std::to_string(step + 1) + "; lower train.lr", {"", frames[order[first % n]].ref.id});
-    if (hooks.before_backward) hooks.before_backward();
-    loss.total.backward();
-    if (hooks.after_backward) hooks.after_backward();
-    std::vector<at::Tensor> trained;
-    for (const at::Tensor& t : model.parameters())
-      if (t.requires_grad()) trained.push_back(t);
-    const double grad_norm = train::clip_gradient_norm(trained, p.grad_clip);
-    const double lr = one_cycle_lr(p, step, total), beta1 = one_cycle_beta1(p, step, total);
-    set_adam_schedule(optimizer, lr, beta1, p.beta2);
-    optimizer.step();
-    result.last_loss = loss_value;
+    const DetectStep r = train_step(model, optimizer, samples, step, total, p, device, collectives, hooks, frames[order[first % n]].ref.id);
+    result.last_loss = r.loss_value;
 
     const std::int64_t done = step + 1;
-    const bool log_now = done % p.log_every == 0 || done == total;
-    // Collectives on every rank, so only at logging steps; the objects and frames are this rank's.
-    const double heatmap_value = log_now ? sum_over_ranks(collectives, loss.heatmap.item<double>()) : 0.0;
-    const double regression_value = log_now ? sum_over_ranks(collectives, loss.regression.item<double>()) : 0.0;
-    if (log_file && log_now)
-      log_file->append({{"step", done},
-                        {"epoch", epoch},
-                        {"lr", lr},
-                        {"beta1", beta1},
-                        {"loss", loss_value},
-                        {"loss_heatmap", heatmap_value},
-                        {"loss_regression", regression_value},
-                        {"grad_norm", grad_norm},
-                        {"frozen_backbone", frozen},
-                        {"frames", static_cast<std::int64_t>(samples.size())},
-                        {"objects", loss.objects},
-                        {"voxels", batch.tensor.rows()},
-                        {"load_ms", load_ms},
-                        {"step_ms", ms_since(step_start)}});
-    if (run.writer() && (done == total || (p.checkpoint_every > 0 ? done % p.checkpoint_every == 0 : done % per_epoch == 0))) {
-      train::TrainingStateInfo info;
-      info.step = done;
-      info.epoch = done / per_epoch;
-      info.batch_in_epoch = done % per_epoch;
-      info.seed = p.seed;
-      info.config_hash = config_hash;
-      info.extra["tool"] = "psa-detect";
-      run.write_checkpoint(done, train::serialize_training_state(refs, info), p.keep_checkpoints);
+    if (done % p.log_every == 0 || done == total) {
+      nlohmann::json record = log_record(r, done, epoch, frozen, collectives);
+      record["load_ms"] = load_ms;
+      record["step_ms"] = ms_since(step_start);
+      if (log_file) log_file->append(record);
     }
+    if (run.writer() && (done == total || (p.checkpoint_every > 0 ? done % p.checkpoint_every == 0 : done % per_epoch == 0)))
+      write_checkpoint(run, refs, config_hash, p, done, per_epoch);
     char status[96];
-    std::snprintf(status, sizeof status, "loss %.4f lr %.3g", loss_value, lr);
+    std::snprintf(status, sizeof status, "loss %.4f lr %.3g", r.loss_value, r.lr);
     progress.set_status(status);
     progress.advance();
   }
