@@ -189,7 +189,7 @@ int main(int argc, char** argv) {
         std::vector<std::uint8_t> est_ground(result.labels.size());
         std::vector<std::uint32_t> raw(result.labels.size());
         for (std::size_t i = 0; i < raw.size(); ++i) {
-          est_ground[i] = result.labels[i] == -2;
+          est_ground[i] = result.labels[i] == psa::cache::kGroundLabel;
           raw[i] = lab.semantic[i];
         }
         const auto s = preprocess::score_ground(est_ground, raw, frame.cloud.z, gep);

@@ -1,3 +1,4 @@
+#include "psa/common/cache/cluster_cache.hpp"
 #include "psa/preprocess/boxes/frame_boxes.hpp"
 
 #include <chrono>
@@ -47,7 +48,7 @@ FrameBoxes FrameBoxer::run(const PointCloud& cloud, std::span<const std::int32_t
   };
   std::int32_t clusters = 0;
   for (std::size_t i = 0; i < labels.size(); ++i) {
-    if (labels[i] < -2)
+    if (labels[i] < cache::kGroundLabel)
       throw Error("label " + std::to_string(labels[i]) + " of point " + std::to_string(i) +
                   " is not -2 (ground), -1 (noise) or a cluster id");
     clusters = std::max(clusters, labels[i] + 1);

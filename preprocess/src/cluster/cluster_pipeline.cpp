@@ -1,3 +1,4 @@
+#include "psa/common/cache/cluster_cache.hpp"
 #include "psa/common/stopwatch.hpp"
 #include "psa/preprocess/cluster/cluster_pipeline.hpp"
 
@@ -57,8 +58,8 @@ FrameClusters cluster_frame(PointCloud& cloud, PatchworkPP& ground, const Cluste
   const GroundSegmentation seg = ground.estimate(cloud);
   out.ms_ground = ms_since(t0);
 
-  out.labels.assign(cloud.size(), -1);
-  for (auto i : seg.ground) out.labels[i] = -2;
+  out.labels.assign(cloud.size(), cache::kNoiseLabel);
+  for (auto i : seg.ground) out.labels[i] = cache::kGroundLabel;
   std::vector<std::uint32_t> subset;
   subset.reserve(seg.nonground.size());
   for (auto i : seg.nonground) {

@@ -1,3 +1,4 @@
+#include "psa/common/cache/cluster_cache.hpp"
 #include "psa/viz/bev_view.hpp"
 
 #include <opencv2/core.hpp>
@@ -87,8 +88,8 @@ Image render_bev(const PointCloud& cloud, std::span<const std::int32_t> labels,
   // Ground first, then noise, then clusters, so objects are never hidden under the road.
   for (int pass = 0; pass < 3; ++pass) {
     for (std::size_t i = 0; i < cloud.size(); ++i) {
-      const std::int32_t label = labels.empty() ? -1 : labels[i];
-      const int layer = label == -2 ? 0 : (label == -1 ? 1 : 2);
+      const std::int32_t label = labels.empty() ? cache::kNoiseLabel : labels[i];
+      const int layer = label == cache::kGroundLabel ? 0 : (label == cache::kNoiseLabel ? 1 : 2);
       if (layer != pass || !std::isfinite(cloud.x[i]) || !std::isfinite(cloud.y[i])) continue;
       const cv::Point p = to_pixel(proj(cloud.x[i], cloud.y[i]));
       if (p.x < 0 || p.y < 0 || p.x >= side || p.y >= side) continue;

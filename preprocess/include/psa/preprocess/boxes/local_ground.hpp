@@ -8,6 +8,7 @@
 #include <optional>
 #include <span>
 
+#include "psa/common/cache/cluster_cache.hpp"
 #include "psa/common/point_cloud.hpp"
 
 namespace psa::preprocess {
@@ -23,7 +24,7 @@ class LocalGround {
   // Indexes the points labelled `ground_label` (the cluster cache's -2) that have finite coordinates.
   // Throws psa::Error when labels and cloud differ in size (message carries both numbers).
   LocalGround(const PointCloud& cloud, std::span<const std::int32_t> labels, const LocalGroundParams& params = {},
-              std::int32_t ground_label = -2);
+              std::int32_t ground_label = cache::kGroundLabel);
   ~LocalGround();
   LocalGround(LocalGround&&) noexcept;
   LocalGround& operator=(LocalGround&&) noexcept;
