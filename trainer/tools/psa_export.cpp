@@ -15,7 +15,7 @@ int main(int argc, char** argv) {
   psa::cli::add_common_options(app, common, /*with_config=*/false, /*with_jobs=*/false);
   psa::trainer::interop::BackboneExportRequest request;
   std::string input, output, axes = "xyz", input_axes = "xyz", wrap = "model", list_variant;
-  app.add_option("input", input, "backbone.pt, a psa-train run folder, or a torch.save state_dict (.pth)");
+  app.add_option("input", input, "backbone.pt, a psa-train run folder, psa-finetune's or psa-detect's model.pt, or a torch.save state_dict (.pth)");
   app.add_option("output", output, "File to write");
   app.add_option("--layout", request.layout, "minkowski (reference names and kernels), native (ours) or backbone (a backbone.pt)")
       ->capture_default_str();

@@ -141,4 +141,17 @@ TEST_F(ExportCli, FinetuningFromTheExportedFileEqualsFinetuningFromTheBackbone) 
   const seg::SegModel ma = seg::load_seg_model(tmp("ft_native") / "model.pt"), mb = seg::load_seg_model(tmp("ft_python") / "model.pt");
   const auto pb = mb->named_parameters();
   for (const auto& item : ma->named_parameters()) EXPECT_TRUE(at::equal(item.value(), *pb.find(item.key()))) << item.key();
+
+  // The fine-tuned backbone leaves psa-finetune's model.pt the same way.
+  r = export_("-q " + (tmp("ft_native") / "model.pt").string() + " " + tmp("finetuned.pth").string() + " --layout native");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const interop::TorchSaveStateDict exported = interop::read_torch_save_state_dict(tmp("finetuned.pth"));
+  const auto backbone = ma->backbone()->named_parameters();
+  std::size_t compared = 0;
+  for (const auto& t : exported.tensors)
+    if (const at::Tensor* p = backbone.find(t.name)) {
+      EXPECT_TRUE(at::equal(t.value, *p)) << t.name;
+      ++compared;
+    }
+  EXPECT_EQ(compared, backbone.size());
 }

@@ -6,8 +6,10 @@
 
 #include "psa/common/error.hpp"
 #include "psa/trainer/checkpoint.hpp"
+#include "psa/trainer/det/detection_model.hpp"
 #include "psa/trainer/interop/python_checkpoint.hpp"
 #include "psa/trainer/interop/torch_save.hpp"
+#include "psa/trainer/seg/seg_model.hpp"
 
 namespace psa::trainer::interop {
 
@@ -29,9 +31,26 @@ MinkUNet load_any_minkunet(const fs::path& input, VoxelAxes input_axes, std::str
                 std::to_string(c.state.tensors.size()) + " tensors)";
     return model;
   }
-  MinkUNet model = load_minkunet(file);
-  if (source != nullptr) *source = "psa-ssl checkpoint";
-  return model;
+  // A backbone.pt, else the backbone inside a fine-tuned model (psa-finetune's or psa-detect's model.pt).
+  try {
+    MinkUNet model = load_minkunet(file);
+    if (source != nullptr) *source = "psa-ssl checkpoint";
+    return model;
+  } catch (const Error& as_backbone) {
+    try {
+      MinkUNet model = seg::load_seg_model(file)->backbone();
+      if (source != nullptr) *source = "the backbone of a psa-finetune model";
+      return model;
+    } catch (const Error&) {
+    }
+    try {
+      MinkUNet model = det::load_detection_model(file)->backbone();
+      if (source != nullptr) *source = "the backbone of a psa-detect model";
+      return model;
+    } catch (const Error&) {
+    }
+    throw as_backbone;
+  }
 }
 
 BackboneExportResult export_backbone(const BackboneExportRequest& request) {

@@ -1,6 +1,6 @@
 #pragma once
-// psa-export's work: a MinkUNet from any file we read (psa-train's backbone.pt, a run folder holding one, a
-// torch.save state_dict in either layout) written as a torch.save state_dict for Python loaders or back as a
+// psa-export's work: a MinkUNet from any file we read (psa-train's backbone.pt, a run folder holding one, the
+// backbone inside psa-finetune's or psa-detect's model.pt, a torch.save state_dict in either layout) written as a torch.save state_dict for Python loaders or back as a
 // backbone.pt (docs/interop.md).
 #include <cstddef>
 #include <filesystem>
@@ -12,7 +12,7 @@
 namespace psa::trainer::interop {
 
 struct BackboneExportRequest {
-  std::filesystem::path input;       // backbone.pt, a psa-train run folder, or a torch.save file
+  std::filesystem::path input;       // backbone.pt, a psa-train run folder, a fine-tuned model.pt, or a torch.save file
   std::filesystem::path output;      // the file to write (atomically)
   std::string layout = "minkowski";  // minkowski | native (torch.save state_dicts) | backbone (psa-ssl archive)
   VoxelAxes axes = VoxelAxes::xyz;   // coordinate order of the loader that reads `output` (minkowski layout)
