@@ -3,6 +3,7 @@
 #include <ATen/ATen.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "psa/common/error.hpp"
@@ -91,6 +92,54 @@ TEST(CenterHead, LossesAgainstHandValues) {
   EXPECT_EQ(center_regression_loss(prediction, at::zeros({0}, at::kLong), at::zeros({0, kCenterRegression})).item<double>(), 0.0);
   EXPECT_THROW(center_regression_loss(at::zeros({3, 2, 2}), index, reg_target), Error);
   EXPECT_THROW(center_regression_loss(prediction, index, at::ones({2, 3})), Error);
+}
+
+// regression_radius r: every cell within Chebyshev distance r of a centre learns the box, with its own offset, and
+// weights that follow the heat map's Gaussian and sum to 1 per object; cells off the grid are left out.
+TEST(CenterHead, RegressionAroundTheCentres) {
+  BevGrid g;
+  g.x_max = 20;
+  g.y_min = -10;
+  g.y_max = 10;
+  g.cell = 0.5;  // 40 x 40 cells
+  CenterTargetParams params;
+  params.regression_radius = 1;
+  const std::vector<GtObject> objects = {{box(5.3, 2.1, -0.9, 4.0, 1.8, 1.5, 0.4), 0}, {box(0.2, -4.6, -1.0, 0.8, 0.6, 1.7, -2.0), 1}};
+  const CenterTargets t = make_center_targets(objects, 2, g, params);
+  EXPECT_EQ(t.objects, 2);
+  ASSERT_EQ(t.index.size(0), 9 + 6);  // the second centre lies in row 0: its row -1 is off the grid
+  ASSERT_EQ(t.weight.size(0), 15);
+  EXPECT_NEAR(t.weight.slice(0, 0, 9).sum().item<double>(), 1.0, 1e-6);
+  EXPECT_NEAR(t.weight.slice(0, 9, 15).sum().item<double>(), 1.0, 1e-6);
+  // Centre (10, 24), radius max(2, CornerNet's) cells, so sigma = (2 r + 1) / 6; the centre's weight is the largest.
+  const double r = std::max(2.0, std::floor(gaussian_radius(4.0 / 0.5, 1.8 / 0.5, 0.1)));
+  const double sigma = (2 * r + 1) / 6, side = std::exp(-1 / (2 * sigma * sigma)), corner = side * side;
+  const double total = 1 + 4 * side + 4 * corner;
+  for (std::int64_t k = 0; k < 9; ++k) {
+    const std::int64_t cell = t.index[k].item<std::int64_t>(), row = cell / 40, col = cell % 40;
+    const int ring = static_cast<int>(std::abs(row - 10) + std::abs(col - 24));
+    EXPECT_NEAR(t.weight[k].item<double>(), (ring == 0 ? 1.0 : ring == 1 ? side : corner) / total, 1e-6) << k;
+    // The offset is seen from this cell: cell + offset is the centre.
+    EXPECT_NEAR(static_cast<double>(row) + t.regression[k][0].item<double>(), 10.6, 1e-5);
+    EXPECT_NEAR(static_cast<double>(col) + t.regression[k][1].item<double>(), 24.2, 1e-5);
+    EXPECT_NEAR(t.regression[k][2].item<double>(), -0.9, 1e-6);  // the rest is the box's
+    EXPECT_EQ(t.cls[k].item<std::int64_t>(), 0);
+  }
+  // Radius 0 is the centre alone with weight 1.
+  const CenterTargets centre = make_center_targets(objects, 2, g);
+  EXPECT_EQ(centre.index.size(0), 2);
+  EXPECT_TRUE(at::equal(centre.weight, at::ones({2})));
+  params.regression_radius = -1;
+  EXPECT_THROW(make_center_targets(objects, 2, g, params), UsageError);
+
+  // The weighted sum against hand values: per-cell L1 (sum over channels) times weight.
+  at::Tensor prediction = at::zeros({kCenterRegression, 2, 2});
+  prediction[0][1][1] = 0.5;
+  const at::Tensor index = at::tensor({3, 0}, at::kLong);
+  const at::Tensor target = at::ones({2, kCenterRegression});
+  EXPECT_NEAR(center_regression_loss_sum(prediction, index, target, at::tensor({0.25F, 0.75F})).item<double>(), 0.25 * 7.5 + 0.75 * 8, 1e-6);
+  EXPECT_EQ(center_regression_loss_sum(prediction, at::zeros({0}, at::kLong), at::zeros({0, kCenterRegression}), at::zeros({0})).item<double>(), 0.0);
+  EXPECT_THROW(center_regression_loss_sum(prediction, index, target, at::ones({3})), Error);
 }
 
 TEST(CenterHead, DecodingRecoversBoxesFromIdealMaps) {

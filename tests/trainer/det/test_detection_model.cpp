@@ -101,6 +101,38 @@ TEST(DetectionModel, ShapesPriorAndHeadParameters) {
   EXPECT_THROW(DetectionModel{bad}, UsageError);
 }
 
+// head_channels puts a 3 x 3 conv + BN + ReLU of its own before each head: the outputs keep their shapes and prior,
+// the hidden layers count as head parameters (the warm-up trains them), and the model file keeps the width.
+TEST(DetectionModel, SeparateHeadLayers) {
+  at::manual_seed(3);
+  DetectionModelConfig c = small_config();
+  const std::size_t plain = DetectionModel(c)->parameters().size();
+  c.head_channels = 8;
+  DetectionModel model(c);
+  // Two hidden layers of conv weight + BN weight and bias each.
+  EXPECT_EQ(model->parameters().size(), plain + 6);
+  EXPECT_EQ(model->head_parameters().size(), model->parameters().size() - model->backbone()->parameters().size());
+  std::vector<GtObject> truth;
+  const PointCloud cloud = scene(truth);
+  const Voxelization v = voxelize(cloud, {});
+  const VoxelBatch batch = make_voxel_batch({&v}, at::TensorOptions().dtype(at::kFloat));
+  const DetectionOutput out = model->forward(batch);
+  EXPECT_EQ(out.logits.sizes(), (std::vector<std::int64_t>{1, 2, 40, 40}));
+  EXPECT_EQ(out.regression.sizes(), (std::vector<std::int64_t>{1, kCenterRegression, 40, 40}));
+  EXPECT_NEAR(at::sigmoid(out.logits).mean().item<double>(), 0.1, 0.05);
+  const auto dir = std::filesystem::temp_directory_path() / ("psa_det_heads_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  save_detection_model(*model, dir / "model.pt");
+  DetectionModel loaded = load_detection_model(dir / "model.pt");
+  EXPECT_EQ(loaded->config().head_channels, 8);
+  model->eval();
+  loaded->eval();
+  EXPECT_TRUE(at::equal(loaded->forward(batch).regression, model->forward(batch).regression));
+  std::filesystem::remove_all(dir);
+  c.head_channels = -1;
+  EXPECT_THROW(DetectionModel{c}, UsageError);
+}
+
 // With bev_geometry the heads see three more channels after the backbone's: each cell's highest z, minus its lowest
 // z, and its occupancy. A 1 x 1 regression head that copies those channels reads them back exactly.
 TEST(DetectionModel, GeometryChannelsCarryEachCellsHeights) {

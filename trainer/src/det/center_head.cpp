@@ -40,8 +40,10 @@ CenterTargets make_center_targets(const std::vector<GtObject>& objects, int clas
   const std::int64_t rows = grid.rows(), cols = grid.cols();
   at::Tensor heatmap = at::zeros({classes, rows, cols}, at::kFloat);
   float* heat = heatmap.data_ptr<float>();
+  if (params.regression_radius < 0) throw UsageError("center targets regression_radius must be >= 0, got " + std::to_string(params.regression_radius));
   std::vector<std::int64_t> index, cls;
-  std::vector<float> regression;
+  std::vector<float> regression, weights;
+  std::int64_t kept = 0;
   for (std::size_t k = 0; k < objects.size(); ++k) {
     const Box3D& b = objects[k].box;
     if (!std::isfinite(b.cx + b.cy + b.cz + b.l + b.w + b.h + b.yaw)) throw Error("center targets: object " + std::to_string(k) + " has a non-finite box");
@@ -62,11 +64,26 @@ CenterTargets make_center_targets(const std::vector<GtObject>& objects, int clas
         float& cell = plane[r * cols + q];
         cell = std::max(cell, g);
       }
-    index.push_back(row * cols + col);
-    cls.push_back(c);
-    const double values[kCenterRegression] = {u - static_cast<double>(row), v - static_cast<double>(col), b.cz, std::log(b.l), std::log(b.w),
-                                              std::log(b.h), std::sin(b.yaw), std::cos(b.yaw)};
-    for (const double x : values) regression.push_back(static_cast<float>(x));
+    // The cells around the centre see the same box, each with its own offset; their weights are the Gaussian's
+    // values there (1 at the centre), shared out so that every object weighs the same in the loss.
+    const int reach = params.regression_radius;
+    std::vector<double> object_weights;
+    const std::size_t first = weights.size();
+    for (std::int64_t dr = -reach; dr <= reach; ++dr)
+      for (std::int64_t dc = -reach; dc <= reach; ++dc) {
+        const std::int64_t r = row + dr, q = col + dc;
+        if (r < 0 || r >= rows || q < 0 || q >= cols) continue;
+        index.push_back(r * cols + q);
+        cls.push_back(c);
+        weights.push_back(static_cast<float>(std::exp(-static_cast<double>(dr * dr + dc * dc) / (2 * sigma * sigma))));
+        const double values[kCenterRegression] = {u - static_cast<double>(r), v - static_cast<double>(q), b.cz, std::log(b.l), std::log(b.w),
+                                                  std::log(b.h), std::sin(b.yaw), std::cos(b.yaw)};
+        for (const double x : values) regression.push_back(static_cast<float>(x));
+      }
+    double total = 0;
+    for (std::size_t i = first; i < weights.size(); ++i) total += weights[i];
+    for (std::size_t i = first; i < weights.size(); ++i) weights[i] = static_cast<float>(weights[i] / total);
+    ++kept;
   }
   CenterTargets t;
   t.heatmap = heatmap;
@@ -74,6 +91,8 @@ CenterTargets make_center_targets(const std::vector<GtObject>& objects, int clas
   t.index = at::from_blob(index.data(), {n}, at::kLong).clone();
   t.cls = at::from_blob(cls.data(), {n}, at::kLong).clone();
   t.regression = at::from_blob(regression.data(), {n, kCenterRegression}, at::kFloat).clone();
+  t.weight = at::from_blob(weights.data(), {n}, at::kFloat).clone();
+  t.objects = kept;
   return t;
 }
 
@@ -96,7 +115,10 @@ FocalLossParts center_focal_loss_parts(const at::Tensor& logits, const at::Tenso
   return {pos_loss.sum() + neg_loss.sum(), positive.sum()};
 }
 
-at::Tensor center_regression_loss(const at::Tensor& prediction, const at::Tensor& index, const at::Tensor& target) {
+namespace {
+
+// [K, kCenterRegression] |prediction - target| at the index cells, after checking the shapes.
+at::Tensor regression_errors(const at::Tensor& prediction, const at::Tensor& index, const at::Tensor& target) {
   if (!prediction.defined() || prediction.dim() != 3 || prediction.size(0) != kCenterRegression)
     throw Error("center regression prediction must be [" + std::to_string(kCenterRegression) + ", H, W], got " +
                 (prediction.defined() ? c10::str(prediction.sizes()) : std::string("undefined")));
@@ -105,10 +127,26 @@ at::Tensor center_regression_loss(const at::Tensor& prediction, const at::Tensor
     throw Error("center regression needs index [K] and target [K, " + std::to_string(kCenterRegression) + "], got " +
                 (index.defined() ? c10::str(index.sizes()) : std::string("undefined")) + " and " +
                 (target.defined() ? c10::str(target.sizes()) : std::string("undefined")));
+  const at::Tensor flat = prediction.reshape({kCenterRegression, -1}).index_select(1, index.to(prediction.device())).t();  // [K, 8]
+  return (flat - target.to(prediction.options())).abs();
+}
+
+}  // namespace
+
+at::Tensor center_regression_loss(const at::Tensor& prediction, const at::Tensor& index, const at::Tensor& target) {
+  const at::Tensor errors = regression_errors(prediction, index, target);
   const std::int64_t k = index.size(0);
   if (k == 0) return prediction.sum() * 0.0;  // still connected to the graph
-  const at::Tensor flat = prediction.reshape({kCenterRegression, -1}).index_select(1, index.to(prediction.device())).t();  // [K, 8]
-  return (flat - target.to(prediction.options())).abs().sum() / static_cast<double>(k);
+  return errors.sum() / static_cast<double>(k);
+}
+
+at::Tensor center_regression_loss_sum(const at::Tensor& prediction, const at::Tensor& index, const at::Tensor& target, const at::Tensor& weight) {
+  const at::Tensor errors = regression_errors(prediction, index, target);
+  if (!weight.defined() || weight.dim() != 1 || weight.size(0) != index.size(0))
+    throw Error("center regression weight must be [" + std::to_string(index.size(0)) + "] like the index, got " +
+                (weight.defined() ? c10::str(weight.sizes()) : std::string("undefined")));
+  if (index.size(0) == 0) return prediction.sum() * 0.0;
+  return (errors.sum(1) * weight.to(prediction.options())).sum();
 }
 
 std::vector<Detection> decode_centers(const at::Tensor& logits, const at::Tensor& regression, const BevGrid& grid, int top_k, double min_score) {

@@ -116,9 +116,9 @@ StepLosses detection_losses(const DetectionOutput& out, const std::vector<Detect
   l.regression = at::zeros({}, out.regression.options());
   for (std::size_t b = 0; b < samples.size(); ++b) {
     const CenterTargets& t = samples[b].targets;
-    l.regression = l.regression + center_regression_loss(out.regression[static_cast<std::int64_t>(b)], t.index.to(device), t.regression.to(device)) *
-                                      static_cast<double>(t.index.size(0));
-    l.objects += t.index.size(0);
+    l.regression = l.regression + center_regression_loss_sum(out.regression[static_cast<std::int64_t>(b)], t.index.to(device),
+                                                             t.regression.to(device), t.weight.to(device));
+    l.objects += t.objects;
   }
   const double objects = sum_over_ranks(collectives, static_cast<double>(l.objects));
   l.regression = l.regression / std::max(objects, 1.0);
@@ -174,6 +174,7 @@ config::Params DetectConfig::params() {
   p.add_choice("model.backbone", &backbone, minkunet_variant_names(), "MinkUNet variant without --pretrained (with one: its own)");
   p.add("model.bev_channels", &model.bev_channels, "width of the 2-D BEV trunk (32)");
   p.add("model.bev_layers", &model.bev_layers, "3x3 conv layers of the BEV trunk (2)");
+  p.add("model.head_channels", &model.head_channels, "a 3x3 conv + BN + ReLU of this width before each head; 0 = 1x1 heads on the trunk (0)");
   p.add("model.bev_geometry", &model.bev_geometry, "also give the trunk each cell's highest and lowest z and occupancy (true)");
   p.add("model.heatmap_prior", &model.heatmap_prior, "initial centre probability of the heat maps (0.1)");
   p.add("grid.x_min", &model.grid.x_min, "detection range, m (0)");
@@ -186,6 +187,7 @@ config::Params DetectConfig::params() {
   p.add("data.voxel_size", &sample.voxel.voxel_size, "voxel edge, m (0.1, as pretrained)");
   p.add("data.min_overlap", &sample.targets.min_overlap, "Gaussian radius rule: IoU kept under a corner shift (0.1)");
   p.add("data.min_radius", &sample.targets.min_radius, "smallest Gaussian radius, cells (2)");
+  p.add("data.regression_radius", &sample.targets.regression_radius, "regression also learnt this many cells around each centre, Gaussian-weighted (0)");
   p.add("augment.enabled", &augment_enabled, "train-time flip, rotation, scaling (true)");
   p.add("augment.flip_probability", &augment.flip_probability, "y -> -y probability (0.5)");
   p.add("augment.max_rotation_rad", &augment.max_rotation_rad, "global rotation about z, +-radians (pi/4)");

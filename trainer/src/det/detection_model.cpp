@@ -68,6 +68,7 @@ void DetectionModelConfig::validate() const {
     if (c.empty() || c.find(',') != std::string::npos) throw UsageError("detection class name '" + c + "' must be non-empty without commas");
   if (bev_channels < 1) throw UsageError("detection model bev_channels must be >= 1, got " + std::to_string(bev_channels));
   if (bev_layers < 0) throw UsageError("detection model bev_layers must be >= 0, got " + std::to_string(bev_layers));
+  if (head_channels < 0) throw UsageError("detection model head_channels must be >= 0, got " + std::to_string(head_channels));
   if (!(heatmap_prior > 0 && heatmap_prior < 1)) throw UsageError("detection model heatmap_prior must lie in (0, 1), got " + std::to_string(heatmap_prior));
   grid.validate();
 }
@@ -83,8 +84,20 @@ DetectionModelImpl::DetectionModelImpl(DetectionModelConfig config) : config_(st
     trunk_->push_back(torch::nn::ReLU());
     in = config_.bev_channels;
   }
-  heatmap_ = register_module("heatmap", torch::nn::Conv2d(torch::nn::Conv2dOptions(in, config_.num_classes(), 1)));
-  regression_ = register_module("regression", torch::nn::Conv2d(torch::nn::Conv2dOptions(in, kCenterRegression, 1)));
+  const auto hidden_layer = [&](const char* name) {
+    torch::nn::Sequential layer;
+    if (config_.head_channels > 0) {
+      layer->push_back(torch::nn::Conv2d(torch::nn::Conv2dOptions(in, config_.head_channels, 3).padding(1).bias(false)));
+      layer->push_back(torch::nn::BatchNorm2d(config_.head_channels));
+      layer->push_back(torch::nn::ReLU());
+    }
+    return register_module(name, layer);
+  };
+  heatmap_hidden_ = hidden_layer("heatmap_hidden");
+  regression_hidden_ = hidden_layer("regression_hidden");
+  const std::int64_t head_in = config_.head_channels > 0 ? config_.head_channels : in;
+  heatmap_ = register_module("heatmap", torch::nn::Conv2d(torch::nn::Conv2dOptions(head_in, config_.num_classes(), 1)));
+  regression_ = register_module("regression", torch::nn::Conv2d(torch::nn::Conv2dOptions(head_in, kCenterRegression, 1)));
   // Start every cell at the prior centre probability, so the focal loss does not begin with a flood of background.
   at::NoGradGuard no_grad;
   heatmap_->bias.fill_(-std::log((1.0 - config_.heatmap_prior) / config_.heatmap_prior));
@@ -108,11 +121,15 @@ DetectionOutput DetectionModelImpl::forward(const VoxelBatch& batch) {
   }
   const at::Tensor bev = scatter_to_bev(per_voxel, input.slice(1, 0, 2), frame_tensor, frames, config_.grid);
   const at::Tensor trunk = trunk_->is_empty() ? bev : trunk_->forward(bev);
-  return {heatmap_->forward(trunk), regression_->forward(trunk)};
+  const at::Tensor heat_in = heatmap_hidden_->is_empty() ? trunk : heatmap_hidden_->forward(trunk);
+  const at::Tensor regression_in = regression_hidden_->is_empty() ? trunk : regression_hidden_->forward(trunk);
+  return {heatmap_->forward(heat_in), regression_->forward(regression_in)};
 }
 
 std::vector<at::Tensor> DetectionModelImpl::head_parameters() const {
   std::vector<at::Tensor> out = trunk_->parameters();
+  for (const at::Tensor& p : heatmap_hidden_->parameters()) out.push_back(p);
+  for (const at::Tensor& p : regression_hidden_->parameters()) out.push_back(p);
   for (const at::Tensor& p : heatmap_->parameters()) out.push_back(p);
   for (const at::Tensor& p : regression_->parameters()) out.push_back(p);
   return out;
@@ -142,6 +159,8 @@ DetectionModelConfig read_config(torch::serialize::InputArchive& archive, const 
     c.bev_layers = static_cast<int>(value("bev_layers").toInt());
     c10::IValue geometry;
     c.bev_geometry = config.try_read("bev_geometry", geometry) && geometry.toInt() != 0;
+    c10::IValue head_channels;
+    c.head_channels = config.try_read("head_channels", head_channels) ? static_cast<int>(head_channels.toInt()) : 0;
     c.heatmap_prior = value("heatmap_prior").toDouble();
     c.grid.x_min = value("grid_x_min").toDouble();
     c.grid.x_max = value("grid_x_max").toDouble();
@@ -173,6 +192,7 @@ void save_detection_model(const DetectionModelImpl& model, const std::filesystem
   config.write("bev_channels", c10::IValue(static_cast<std::int64_t>(c.bev_channels)));
   config.write("bev_layers", c10::IValue(static_cast<std::int64_t>(c.bev_layers)));
   config.write("bev_geometry", c10::IValue(static_cast<std::int64_t>(c.bev_geometry ? 1 : 0)));
+  config.write("head_channels", c10::IValue(static_cast<std::int64_t>(c.head_channels)));
   config.write("heatmap_prior", c10::IValue(c.heatmap_prior));
   config.write("grid_x_min", c10::IValue(c.grid.x_min));
   config.write("grid_x_max", c10::IValue(c.grid.x_max));

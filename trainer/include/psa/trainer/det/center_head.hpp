@@ -31,6 +31,8 @@ struct BevGrid {
 struct CenterTargetParams {
   double min_overlap = 0.1;  // the IoU a box shifted by the Gaussian radius keeps (CenterPoint's 0.1)
   int min_radius = 2;        // cells; CenterPoint's floor
+  int regression_radius = 0;  // cells: the regression is also learnt at the cells within this Chebyshev distance of
+                              // the centre, weighted by the heat map's Gaussian there (0 = the centre only, CenterPoint)
 };
 
 // CornerNet's radius (in cells) within which a corner shift keeps IoU >= min_overlap for a box of length x width
@@ -44,9 +46,11 @@ struct GtObject {
 
 struct CenterTargets {
   at::Tensor heatmap;     // [classes, rows, cols] float in [0, 1]; 1 exactly at each centre cell
-  at::Tensor index;       // [K] int64: row * cols + col of each kept object's centre cell
-  at::Tensor regression;  // [K, kCenterRegression] float
+  at::Tensor index;       // [K] int64: row * cols + col of each regression cell (with radius 0: each kept object's centre)
+  at::Tensor regression;  // [K, kCenterRegression] float: the box as seen from that cell (the offset is the cell's own)
   at::Tensor cls;         // [K] int64
+  at::Tensor weight;      // [K] float: each cell's share of its object's regression loss; an object's cells sum to 1
+  std::int64_t objects = 0;  // kept objects (K with radius 0)
 };
 
 // Targets for one frame on the CPU. Objects whose centre lies outside the grid, or whose class is out of range, are
@@ -69,6 +73,10 @@ FocalLossParts center_focal_loss_parts(const at::Tensor& logits, const at::Tenso
 // Sum of |prediction - target| at the centre cells, divided by the number of centres (at least 1). prediction
 // [kCenterRegression, H, W] for one frame; index and target from make_center_targets (on prediction's device).
 at::Tensor center_regression_loss(const at::Tensor& prediction, const at::Tensor& index, const at::Tensor& target);
+
+// The weighted sum of |prediction - target| over the regression cells, not divided: sum_k weight[k] * L1_k, so that
+// with make_center_targets' weights every object adds its weighted mean L1 once whatever its number of cells.
+at::Tensor center_regression_loss_sum(const at::Tensor& prediction, const at::Tensor& index, const at::Tensor& target, const at::Tensor& weight);
 
 struct Detection {
   Box3D box;

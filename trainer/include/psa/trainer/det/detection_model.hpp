@@ -31,6 +31,8 @@ struct DetectionModelConfig {
   std::vector<std::string> classes = {"Car", "Pedestrian", "Cyclist"};  // KITTI type names, one heat map each
   int bev_channels = 32;                            // width of the 2-D trunk: 32 keeps prediction within 1.5x the backbone forward (bench_detect)
   int bev_layers = 2;                               // 3 x 3 conv + BN + ReLU layers of the 2-D trunk
+  int head_channels = 0;                            // > 0: a 3 x 3 conv + BN + ReLU of this width of its own before each head
+                                                    // (CenterPoint's separate heads); 0: both 1 x 1 heads read the trunk
   bool bev_geometry = true;                         // also feed each cell's highest and lowest input z and its occupancy to the trunk:
                                                     // the max-pooled features alone leave the box z 0.26 m off (median) on sloped ground
   double heatmap_prior = 0.1;                       // initial centre probability: bias -log((1 - p) / p) (CenterNet)
@@ -60,13 +62,15 @@ class DetectionModelImpl : public torch::nn::Module {
   DetectionModelConfig config_;
   MinkUNet backbone_{nullptr};
   torch::nn::Sequential trunk_{nullptr};
+  torch::nn::Sequential heatmap_hidden_{nullptr}, regression_hidden_{nullptr};  // empty with head_channels 0
   torch::nn::Conv2d heatmap_{nullptr}, regression_{nullptr};
 };
 TORCH_MODULE(DetectionModel);
 
 // The model file psa-detect writes and reads (model.pt), a versioned libtorch archive:
 //   format "psa-ssl/detection-model", version 1; config/... backbone, classes (comma-separated), bev_channels,
-//   bev_layers, bev_geometry (0/1; absent in files written before it existed, which read as 0), heatmap_prior, grid x_min x_max y_min y_max cell; model: the module's parameters and buffers.
+//   bev_layers, bev_geometry (0/1; absent in files written before it existed, which read as 0), head_channels (absent
+//   reads as 0), heatmap_prior, grid x_min x_max y_min y_max cell; model: the module's parameters and buffers.
 void save_detection_model(const DetectionModelImpl& model, const std::filesystem::path& file);
 DetectionModelConfig read_detection_model_config(const std::filesystem::path& file);
 DetectionModel load_detection_model(const std::filesystem::path& file);
