@@ -9,55 +9,23 @@
 #include <system_error>
 
 #include "input_file.hpp"
+#include "text_fields.hpp"
 #include "psa/common/atomic_file.hpp"
 #include "psa/common/error.hpp"
 
 namespace psa::data {
 namespace {
 
+using detail::for_each_line;
+using detail::split_fields;
+using detail::to_number;
+
 constexpr double kPi = 3.14159265358979323846;
-
-// Whitespace-separated fields of one line.
-std::vector<std::string_view> split_fields(std::string_view line) {
-  std::vector<std::string_view> out;
-  std::size_t i = 0;
-  while (i < line.size()) {
-    while (i < line.size() && (line[i] == ' ' || line[i] == '\t' || line[i] == '\r')) ++i;
-    const std::size_t start = i;
-    while (i < line.size() && line[i] != ' ' && line[i] != '\t' && line[i] != '\r') ++i;
-    if (i > start) out.push_back(line.substr(start, i - start));
-  }
-  return out;
-}
-
-std::optional<double> to_number(std::string_view field) {
-  double value = 0;
-  const char* end = field.data() + field.size();
-  const char* begin = field.data();
-  if (begin != end && *begin == '+') ++begin;  // from_chars rejects a leading '+', which printf-style writers may emit
-  const auto [ptr, ec] = std::from_chars(begin, end, value);
-  if (ec != std::errc() || ptr != end) return std::nullopt;
-  return value;
-}
 
 void append_number(std::string& out, double value) {
   char buffer[64];
   const auto [ptr, ec] = std::to_chars(buffer, buffer + sizeof buffer, value);
   out.append(buffer, ec == std::errc() ? ptr : buffer);
-}
-
-// Each line of `text` with its 1-based number.
-template <typename Each>
-void for_each_line(std::string_view text, Each each) {
-  std::size_t start = 0;
-  int number = 0;
-  while (start <= text.size()) {
-    const std::size_t end = std::min(text.find('\n', start), text.size());
-    ++number;
-    each(text.substr(start, end - start), number);
-    if (end == text.size()) break;
-    start = end + 1;
-  }
 }
 
 constexpr const char* kLabelFieldNames[16] = {"type", "truncated", "occluded", "alpha", "left", "top", "right", "bottom",

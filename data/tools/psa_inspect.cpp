@@ -139,7 +139,7 @@ std::map<std::string, std::size_t> tag_counts(const psa::cache::BoxCache& c) {
 // The convention of ../shared/data/real/*.boxes.json (center, lwh, yaw), plus the cache's own fields.
 json box_json(const psa::cache::BoxCache& c) {
   json boxes = json::array();
-  for (const auto& b : c.boxes)
+  for (const auto& b : c.boxes) {
     boxes.push_back({{"center", {b.box.cx, b.box.cy, b.box.cz}},
                      {"lwh", {b.box.l, b.box.w, b.box.h}},
                      {"yaw", b.box.yaw},
@@ -148,6 +148,8 @@ json box_json(const psa::cache::BoxCache& c) {
                      {"reason", b.reason},
                      {"method", b.method},
                      {"cluster", b.cluster}});
+    if (b.aggregated_frames > 0) boxes.back()["aggregated_frames"] = b.aggregated_frames;  // psa-fitboxes --aggregate
+  }
   return json{{"boxes", std::move(boxes)}, {"tags", tag_counts(c)}};
 }
 
@@ -208,6 +210,7 @@ void print_box_text(std::ostream& out, const psa::cache::BoxCache& c, bool list)
     out << "    box " << i << " cluster " << b.cluster << ": " << buf << " points " << b.points << " " << b.tag;
     if (!b.reason.empty()) out << " (" << b.reason << ")";
     if (!b.method.empty()) out << " method " << b.method;
+    if (b.aggregated_frames > 0) out << " aggregated over " << b.aggregated_frames << " frames";
     out << "\n";
   }
 }

@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -25,9 +26,12 @@
 #include "psa/data/gt_boxes.hpp"
 #include "psa/data/dataset.hpp"
 #include "psa/data/frame.hpp"
+#include "psa/data/poses.hpp"
 #include "psa/preprocess/batch/batch_runner.hpp"
 #include "psa/preprocess/boxes/box_eval.hpp"
 #include "psa/preprocess/boxes/frame_boxes.hpp"
+#include "psa/preprocess/boxes/temporal_aggregation.hpp"
+#include "psa/preprocess/boxes/aggregation_chunks.hpp"
 
 namespace fs = std::filesystem;
 using namespace psa;
@@ -78,6 +82,10 @@ int main(int argc, char** argv) {
                "Write the GT boxes instead of the fitted ones (each to the cluster holding its points; the rest rejected): "
                "the oracle targets of docs/experiments.md; every frame needs a GT boxes file");
   app.add_option("--summary", summary_path, "Write the run summary as JSON to this file");
+  int aggregate = 0;
+  app.add_option("--aggregate", aggregate,
+                 "Fit each static object's box on its clusters of frames up to K apart (poses.txt needed; docs/boxes.md)")
+      ->check(CLI::Range(0, 1000));
 
   return cli::run(app, argc, argv, common, [&]() -> int {
     data::DiscoveryParams dp;
@@ -89,15 +97,27 @@ int main(int argc, char** argv) {
     preprocess::FrameBoxesParams params;
     params.filters = preprocess::cluster_filter_preset(filters);
     params.filter_preset = filters;
-    config::Params::apply_sections(common.config_tree(), preprocess::bind_params(params));
+    preprocess::AggregationParams aggregation;
+    auto sections = preprocess::bind_params(params);
+    sections.emplace_back("aggregate.", preprocess::bind_params(aggregation));
+    config::Params::apply_sections(common.config_tree(), sections);
     if (method) params.fit.method = *method;
     if (z_range) params.fit.z_range = *z_range;
+    if (aggregate > 0) aggregation.window = aggregate;
     params.validate();
-    const std::string canonical = params.canonical_text() + (oracle ? "oracle: gt\n" : "");
+    aggregation.validate();
+    if (aggregation.enabled() && oracle) throw UsageError("--oracle-gt writes GT boxes; --aggregate has nothing to do with them");
+    const std::string canonical = params.canonical_text() + aggregation.canonical_text() + (oracle ? "oracle: gt\n" : "");
     const std::uint64_t params_hash = cache::hash_params(canonical);
     log::debug("parameters:\n" + canonical);
 
     auto bo = preprocess::batch_options_from_cli("psa-fitboxes", common, shard_text);
+    // Aggregation needs a sequence's frames together: one unit (and shard) per sequence, frames in order.
+    std::optional<preprocess::AggregationChunks> chunks;
+    if (aggregation.enabled()) {
+      chunks.emplace(frames, data::frame_poses(frames, true), clusters_dir, aggregation, eval);
+      bo.sequential_units = true;
+    }
 
     std::vector<preprocess::FrameBoxer> boxers;
     for (int w = 0; w < bo.jobs; ++w) boxers.emplace_back(params);
@@ -115,10 +135,10 @@ int main(int argc, char** argv) {
       if (cluster_header.kind != cache::CacheKind::cluster)
         throw Error("not a cluster cache (" + std::string(cache::kind_name(cluster_header.kind)) + " cache)",
                     {cluster_file.string(), ref.id});
-      const std::uint64_t dependency = cache::content_id(cluster_header);
       const FileIdentity source = file_identity(ref.points);
       // Boxes fitted to clusters of another version of the frame would be wrong: refuse, do not refit.
       cache::verify_source(cluster_header, source, ref.points, cluster_file);
+      const std::uint64_t dependency = chunks ? chunks->dependency_of(ref.id) : cache::content_id(cluster_header);
       const auto gt_path = eval || oracle ? data::find_gt_boxes(ref) : std::nullopt;
       if (oracle && !gt_path)
         throw Error("--oracle-gt: the frame has no GT boxes file (sequences/XX/boxes/NNNNNN.json, <name>.boxes.json or KITTI label_2 + calib)",
@@ -128,21 +148,38 @@ int main(int argc, char** argv) {
         o.status = preprocess::FrameStatus::skipped;
         return o;
       }
-      data::Frame frame = data::read_frame(ref);
-      const cache::ClusterCache clusters = cache::read_cluster_cache(cluster_file);
-      cache::check_point_count(clusters.header, frame.cloud.size(), cluster_file);
-      o.ms["read"] = psa::ms_since(t0);
-
       preprocess::FrameBoxes result;
-      try {
-        result = boxers[w].run(frame.cloud, clusters.labels);
-      } catch (const Error& e) {
-        throw e.with_context({cluster_file.string(), ref.id});
+      std::shared_ptr<const preprocess::ChunkFrame> loaded;
+      if (chunks) {
+        loaded = chunks->frame(ref.id, boxers[w]);
+        result = loaded->boxes;
+        o.ms["read"] = psa::ms_since(t0);
+      } else {
+        auto own = std::make_shared<preprocess::ChunkFrame>();
+        own->frame = data::read_frame(ref);
+        own->clusters = cache::read_cluster_cache(cluster_file);
+        cache::check_point_count(own->clusters.header, own->frame.cloud.size(), cluster_file);
+        own->point_count = own->frame.cloud.size();
+        o.ms["read"] = psa::ms_since(t0);
+        try {
+          own->boxes = boxers[w].run(own->frame.cloud, own->clusters.labels);
+        } catch (const Error& e) {
+          throw e.with_context({cluster_file.string(), ref.id});
+        }
+        result = own->boxes;
+        loaded = std::move(own);
       }
+      const data::Frame& frame = loaded->frame;
+      const cache::ClusterCache& clusters = loaded->clusters;
       o.ms["group"] = result.ms_group;
       o.ms["ground_index"] = result.ms_ground;
       o.ms["fit"] = result.ms_fit;
       o.ms["filter"] = result.ms_filter;
+      if (chunks) {
+        o.stats["aggregated"] = loaded->aggregated;
+        if (loaded->ms_link > 0) o.ms["aggregate_link"] = loaded->ms_link;
+        if (loaded->ms_union > 0) o.ms["aggregate_union"] = loaded->ms_union;
+      }
       std::optional<std::vector<data::GtBox>> gt;
       if (gt_path) gt = data::read_gt_boxes(*gt_path);
       if (oracle) {
@@ -161,7 +198,7 @@ int main(int argc, char** argv) {
         prov.params_hash = params_hash;
         prov.dependency_hash = dependency;
         prov.metadata_json = nlohmann::json{{"tool", "psa-fitboxes"}, {"frame", ref.id}, {"params", canonical}}.dump();
-        cache::write_box_cache(box_file, frame.cloud.size(), result.records, prov);
+        cache::write_box_cache(box_file, loaded->point_count, result.records, prov);
         o.ms["write"] = psa::ms_since(t0);
       } else {
         o.status = preprocess::FrameStatus::skipped;

@@ -1,7 +1,7 @@
 psa_add_test(test_data SOURCES
   test_kitti.cpp test_nuscenes.cpp test_npy.cpp test_waymo.cpp test_ring_sidecar.cpp test_frame.cpp
   test_dataset.cpp test_learning_map.cpp test_real_frames.cpp test_kitti_object.cpp test_gt_boxes.cpp
-  test_torch_pickle.cpp
+  test_torch_pickle.cpp test_poses.cpp
   LIBS psa_data)
 psa_add_test(test_data_pcl SOURCES test_pcl_formats.cpp LIBS psa_data_pcl)
 

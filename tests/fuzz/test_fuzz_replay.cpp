@@ -20,7 +20,7 @@ namespace {
 // is a test failure, not a silently smaller replay.
 const std::vector<std::string> kTargets = {
     "augment_pipeline", "box_cache", "boxes_json", "cluster_cache", "config_yaml", "frame_list",
-    "kitti_bin", "kitti_calib", "kitti_label", "learning_map", "npy", "nuscenes_lidarseg", "nuscenes_pcd_bin", "pcd",
+    "kitti_bin", "kitti_calib", "kitti_label", "kitti_poses", "learning_map", "npy", "nuscenes_lidarseg", "nuscenes_pcd_bin", "pcd",
     "ply", "semantickitti_label", "sensor_table", "side_files", "torch_pickle"};
 
 const fs::path kFuzzDir = PSA_FUZZ_DIR;

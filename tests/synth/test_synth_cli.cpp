@@ -1,12 +1,17 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
+#include <cstdio>
 #include <filesystem>
+#include <map>
 #include <nlohmann/json.hpp>
 
 #include "psa/common/hash.hpp"
 #include "psa/data/boxes_json.hpp"
+#include "psa/data/dataset.hpp"
 #include "psa/data/kitti.hpp"
+#include "psa/data/poses.hpp"
 #include "test_support.hpp"
 
 namespace fs = std::filesystem;
@@ -75,6 +80,41 @@ TEST(SynthCli, WritesTheSemanticKittiLayout) {
     EXPECT_EQ(cloud.count_nonfinite(), 0u);
   }
   EXPECT_FALSE(fs::exists(out / "sequences" / "00"));
+}
+
+// poses.txt is the sensor's pose in the scene: every static object's GT box (raw ids below 252; the moving variants
+// are 252-259), moved into the world by its frame's pose, is the same box in every frame that has it.
+TEST(SynthCli, StaticObjectsStayPutInTheWorldThroughThePoses) {
+  TempDir tmp;
+  const auto out = tmp / "ds";
+  const auto r = run_command(synth("--out " + out.string() + " --sequences 1 --frames 4 --sensor v32 --seed 3"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto frames = psa::data::discover_frames(out);
+  const auto poses = psa::data::frame_poses(frames, true);
+  ASSERT_EQ(poses.size(), 4u);
+  EXPECT_GT((poses[3]->translation() - poses[0]->translation()).norm(), 1.0);  // the sensor drives
+  std::map<std::int64_t, std::pair<Eigen::Vector3d, double>> first_seen;  // instance -> world centre, yaw
+  std::size_t compared = 0, moving_moved = 0;
+  for (std::size_t f = 0; f < frames.size(); ++f) {
+    const auto boxes = psa::data::read_boxes_json(out / "sequences" / "00" / "boxes" / (frames[f].points.stem().string() + ".json"));
+    const Eigen::Isometry3d& pose = *poses[f];
+    for (const auto& b : boxes) {
+      const Eigen::Vector3d centre = pose * Eigen::Vector3d(b.box.cx, b.box.cy, b.box.cz);
+      const Eigen::Vector3d heading = pose.linear() * Eigen::Vector3d(std::cos(b.box.yaw), std::sin(b.box.yaw), 0);
+      const double yaw = std::atan2(heading.y(), heading.x());
+      const auto [it, inserted] = first_seen.emplace(b.instance, std::make_pair(centre, yaw));
+      if (inserted) continue;
+      if (b.label >= 252) {
+        moving_moved += (centre - it->second.first).norm() > 0.05;
+        continue;
+      }
+      ++compared;
+      EXPECT_LT((centre - it->second.first).norm(), 1e-6) << "instance " << b.instance << " frame " << f;
+      EXPECT_LT(std::abs(std::remainder(yaw - it->second.second, 2 * M_PI)), 1e-6) << "instance " << b.instance;
+    }
+  }
+  EXPECT_GT(compared, 20u);
+  std::printf("static boxes compared across frames: %zu; moving objects that moved: %zu\n", compared, moving_moved);
 }
 
 TEST(SynthCli, BadArgumentsGiveClearErrors) {

@@ -68,7 +68,7 @@ CacheHeader write_box_cache(const std::filesystem::path& path, std::uint64_t poi
     if (const std::string problem = record_problem(b); !problem.empty())
       fail(record_name(i, b.cluster) + " " + problem, path);
     w.i32(b.cluster);
-    w.u32(0);
+    w.u32(b.aggregated_frames);
     for (double v : {b.box.cx, b.box.cy, b.box.cz, b.box.l, b.box.w, b.box.h, b.box.yaw}) w.f64(v);
     w.u64(b.points);
     for (const std::string* s : {&b.tag, &b.reason, &b.method}) {
@@ -101,8 +101,9 @@ BoxCache read_box_cache(const std::filesystem::path& path) {
   for (std::size_t i = 0; i < count; ++i) {
     BoxRecord& b = cache.boxes[i];
     b.cluster = r.i32();
-    if (const std::uint32_t reserved = r.u32(); reserved != 0)
-      fail(record_name(i, b.cluster) + ": reserved field is " + std::to_string(reserved) + ", expected 0", path);
+    b.aggregated_frames = r.u32();
+    if (b.aggregated_frames == 1)
+      fail(record_name(i, b.cluster) + ": aggregated from 1 frame (0 means a single-frame fit, aggregates have at least 2)", path);
     for (double* v : {&b.box.cx, &b.box.cy, &b.box.cz, &b.box.l, &b.box.w, &b.box.h, &b.box.yaw}) *v = r.f64();
     b.points = r.u64();
     const char* names[] = {"tag", "reason", "method"};

@@ -74,30 +74,48 @@ FrameBoxes FrameBoxer::run(const PointCloud& cloud, std::span<const std::int32_t
   }
   out.ms_ground = ms_since(t0);
 
-  const std::string method = fit_method_name(fitter_.method());
   out.records.reserve(static_cast<std::size_t>(clusters));
+  out.ground_z.reserve(static_cast<std::size_t>(clusters));
   for (std::int32_t c = 0; c < clusters; ++c) {
     const std::span<const std::uint32_t> idx(order.data() + start[c], start[c + 1] - start[c]);
-    cache::BoxRecord rec;
-    rec.cluster = c;
-    rec.points = idx.size();
-    rec.method = method;
-    auto t1 = std::chrono::steady_clock::now();
-    ClusterStats stats = measure_cluster(cloud, idx);
-    if (ground && !idx.empty()) stats.ground_z = ground->height_near(stats.lowest_x, stats.lowest_y, stats.lowest_z);
-    auto t2 = std::chrono::steady_clock::now();
-    if (!idx.empty()) rec.box = fitter_.fit(cloud, idx, stats.ground_z);
-    auto t3 = std::chrono::steady_clock::now();
-    FilterVerdict verdict = apply_cluster_filters(stats, rec.box, params_.filters);
-    rec.tag = std::move(verdict.tag);
-    rec.reason = std::move(verdict.reason);
-    out.ms_filter += std::chrono::duration<double, std::milli>(t2 - t1 + (std::chrono::steady_clock::now() - t3)).count();
-    out.ms_fit += std::chrono::duration<double, std::milli>(t3 - t2).count();
-    if (rec.accepted()) ++out.accepted;
-    ++out.tag_counts[rec.tag];
-    out.records.push_back(std::move(rec));
+    box_cluster(cloud, idx, c, ground ? &*ground : nullptr, out);
   }
   return out;
+}
+
+void FrameBoxer::box_cluster(const PointCloud& cloud, std::span<const std::uint32_t> idx, std::int32_t cluster, const LocalGround* ground,
+                             FrameBoxes& out, std::optional<std::optional<double>> known_ground_z) {
+  cache::BoxRecord rec;
+  rec.cluster = cluster;
+  rec.points = idx.size();
+  rec.method = fit_method_name(fitter_.method());
+  auto t1 = std::chrono::steady_clock::now();
+  ClusterStats stats = measure_cluster(cloud, idx);
+  if (known_ground_z) {
+    stats.ground_z = *known_ground_z;
+  } else if (ground && !idx.empty()) {
+    stats.ground_z = ground->height_near(stats.lowest_x, stats.lowest_y, stats.lowest_z);
+  }
+  auto t2 = std::chrono::steady_clock::now();
+  if (!idx.empty()) rec.box = fitter_.fit(cloud, idx, stats.ground_z);
+  auto t3 = std::chrono::steady_clock::now();
+  FilterVerdict verdict = apply_cluster_filters(stats, rec.box, params_.filters);
+  rec.tag = std::move(verdict.tag);
+  rec.reason = std::move(verdict.reason);
+  out.ms_filter += std::chrono::duration<double, std::milli>(t2 - t1 + (std::chrono::steady_clock::now() - t3)).count();
+  out.ms_fit += std::chrono::duration<double, std::milli>(t3 - t2).count();
+  if (rec.accepted()) ++out.accepted;
+  ++out.tag_counts[rec.tag];
+  out.records.push_back(std::move(rec));
+  out.ground_z.push_back(stats.ground_z);
+}
+
+cache::BoxRecord FrameBoxer::box_points(const PointCloud& points, std::int32_t cluster, std::optional<double> ground_z) {
+  std::vector<std::uint32_t> all(points.size());
+  for (std::size_t i = 0; i < all.size(); ++i) all[i] = static_cast<std::uint32_t>(i);
+  FrameBoxes one;
+  box_cluster(points, all, cluster, nullptr, one, ground_z);
+  return std::move(one.records.front());
 }
 
 }  // namespace psa::preprocess

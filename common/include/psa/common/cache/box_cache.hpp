@@ -25,6 +25,8 @@ struct BoxRecord {
   std::string tag{kAcceptedTag};     // "accepted" or a rejection tag (too_few_pts, vol_too_big, ...); not empty
   std::string reason;                // why, for people: "volume 0.03 m^3 < 0.1"; empty when accepted
   std::string method;                // box fit method, e.g. "lshape-closeness"
+  std::uint32_t aggregated_frames = 0;  // 0: fitted to this frame's cluster alone; N >= 2: to the union of one
+                                        // object's clusters in N frames (psa-fitboxes --aggregate)
 
   bool accepted() const { return tag == kAcceptedTag; }
 };

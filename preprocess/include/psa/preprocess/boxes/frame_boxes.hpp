@@ -4,6 +4,7 @@
 // with its rejection tag). Non-finite points are left out of every cluster.
 #include <cstdint>
 #include <map>
+#include <optional>
 #include <span>
 #include <string>
 #include <utility>
@@ -34,6 +35,8 @@ std::vector<std::pair<std::string, config::Params>> bind_params(FrameBoxesParams
 
 struct FrameBoxes {
   std::vector<cache::BoxRecord> records;  // one per cluster id, in id order
+  std::vector<std::optional<double>> ground_z;  // per record: the local ground height under the cluster, m (none
+                                                // without a ground index or ground points)
   std::size_t accepted = 0;               // records tagged accepted
   std::map<std::string, std::size_t> tag_counts;  // records per tag
   std::size_t ground_points = 0;          // points indexed for the local ground
@@ -52,7 +55,16 @@ class FrameBoxer {
   // psa::Error when sizes differ ("labels has X entries, cloud has Y points") or a label is below -2.
   FrameBoxes run(const PointCloud& cloud, std::span<const std::int32_t> labels);
 
+  // The record of one cluster made of every point of `points` (all finite), with the local ground height given
+  // instead of looked up: for clusters assembled outside a frame (the multi-frame unions of temporal_aggregation).
+  cache::BoxRecord box_points(const PointCloud& points, std::int32_t cluster, std::optional<double> ground_z);
+
  private:
+  // Measures, fits and filters cloud points `idx` as cluster `cluster`, appending to `out`; the ground height
+  // comes from `known_ground_z` when given, else from `ground` near the cluster's lowest point.
+  void box_cluster(const PointCloud& cloud, std::span<const std::uint32_t> idx, std::int32_t cluster, const LocalGround* ground, FrameBoxes& out,
+                   std::optional<std::optional<double>> known_ground_z = std::nullopt);
+
   FrameBoxesParams params_;
   BoxFitter fitter_;
 };
