@@ -5,12 +5,21 @@
 
 namespace psa::augment {
 
-TwoViews sample_two_views(const Scene& scene, const ViewPipeline& pipeline, const TwoViewParams& params, Rng& rng) {
-  check_scene(scene, "two-view sampler");
+TwoViews sample_two_views(const Scene& original, const ViewPipeline& pipeline, const TwoViewParams& params, Rng& rng,
+                          const SmallObjectDatabase* small_objects) {
+  check_scene(original, "two-view sampler");
   TwoViews views;
+  // Every draw below comes from `rng` in a fixed order, so one rng state gives one pair of views.
+  Scene pasted;
+  const bool paste = params.small_objects.enabled && small_objects && !small_objects->empty();
+  if (paste) {
+    pasted = original;
+    Rng paste_rng(mix_seed(rng.bits(), 2));
+    views.pasted_objects = paste_small_objects(pasted, *small_objects, params.small_objects, paste_rng);
+  }
+  const Scene& scene = paste ? pasted : original;
   views.query = scene;
   views.key = scene;
-  // Every draw below comes from `rng` in a fixed order, so one rng state gives one pair of views.
   if (params.beam_augmentation) {
     views.beam_view = static_cast<int>(rng.below(2));
     auto result = apply_beam_augmentation(scene, params.beam, rng);

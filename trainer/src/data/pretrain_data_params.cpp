@@ -25,6 +25,7 @@ std::vector<std::pair<std::string, config::Params>> PretrainDataParams::bind() {
   p.add("format", &format, "frame format: " + psa::data::frame_format_choices());
   p.add("mask_uncommon_clusters", &two_view.mask_uncommon_clusters,
         "clusters not in both views lose their id before the few-point masking");
+  two_view.small_objects.bind(p, "small_object_sampling.");
   std::vector<std::pair<std::string, config::Params>> sections;
   sections.emplace_back("data.", std::move(p));
   sections.emplace_back("beam.", two_view.beam.bind());
@@ -68,6 +69,7 @@ void PretrainDataParams::validate() const {
   psa::data::parse_frame_format(format);
   const auto resolved = resolved_two_view();
   if (resolved.beam_augmentation) resolved.beam.validate();
+  two_view.small_objects.validate();
 }
 
 }  // namespace psa::trainer

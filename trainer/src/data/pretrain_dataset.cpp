@@ -84,6 +84,26 @@ PretrainDataset::PretrainDataset(PretrainDataPaths paths, PretrainDataParams par
                     std::to_string(skipped_at_open_.size()) + " without caches" +
                     (skipped_at_open_.empty() ? "" : " (first: " + skipped_at_open_.front() + ")"),
                 {paths_.dataset.string(), ""});
+  if (two_view_.small_objects.enabled) build_small_object_database();
+}
+
+// Objects of person or cyclist size from up to database_frames training frames, evenly spread over the set: only
+// training frames, and the same database for every rank and worker.
+void PretrainDataset::build_small_object_database() {
+  const auto wanted = static_cast<std::size_t>(two_view_.small_objects.database_frames);
+  const std::size_t n = frames_.size(), take = std::min(n, wanted);
+  for (std::size_t k = 0; k < take; ++k) {
+    const auto index = static_cast<std::int64_t>(k * n / take);
+    try {
+      small_objects_.add(read_scene(index).scene, two_view_.small_objects);
+    } catch (const UsageError&) {
+      throw;
+    } catch (const Error& e) {
+      if (!params_.skip_bad) throw e.with_context({frames_[static_cast<std::size_t>(index)].points.string(), frames_[static_cast<std::size_t>(index)].id});
+      log::warn("small-object database: skipping bad frame: " + std::string(e.what()));
+    }
+  }
+  log::info("small-object database: " + std::to_string(small_objects_.size()) + " objects from " + std::to_string(take) + " frames");
 }
 
 const psa::data::FrameRef& PretrainDataset::frame(std::int64_t index) const {
@@ -129,7 +149,7 @@ PretrainSample PretrainDataset::load(std::int64_t index, std::uint64_t draw_seed
     augment::TwoViews views;
     try {
       FrameScene scene = read_scene(current);
-      views = augment::sample_two_views(scene.scene, pipeline_, two_view_, rng);
+      views = augment::sample_two_views(scene.scene, pipeline_, two_view_, rng, &small_objects_);
     } catch (const UsageError&) {
       throw;  // a parameter problem, not the frame's
     } catch (const Error& e) {

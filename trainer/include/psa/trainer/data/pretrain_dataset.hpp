@@ -56,6 +56,7 @@ class PretrainDataset {
   const PretrainDataParams& params() const { return params_; }
   const PretrainDataPaths& paths() const { return paths_; }
   const augment::ViewPipeline& pipeline() const { return pipeline_; }
+  const augment::SmallObjectDatabase& small_objects() const { return small_objects_; }
   // Frames left out at open time (skip_bad), with the reason of each.
   const std::vector<std::string>& skipped_at_open() const { return skipped_at_open_; }
   // Frames replaced at load time so far (skip_bad), over every thread; for logs.
@@ -73,11 +74,14 @@ class PretrainDataset {
   FrameScene read_scene(std::int64_t index) const;
 
  private:
+  void build_small_object_database();
+
   PretrainDataPaths paths_;
   PretrainDataParams params_;
   augment::TwoViewParams two_view_;
   VoxelizeParams voxelize_;
   augment::ViewPipeline pipeline_;
+  augment::SmallObjectDatabase small_objects_;  // filled when data.small_object_sampling.enabled
   std::vector<psa::data::FrameRef> frames_;
   std::vector<std::string> skipped_at_open_;
   mutable std::atomic<std::int64_t> skipped_at_load_{0};
