@@ -6,6 +6,7 @@
 #include <map>
 #include <memory>
 #include <optional>
+#include <set>
 
 #include "nuscenes_lidarseg_index.hpp"
 #include "psa/common/error.hpp"
@@ -261,5 +262,45 @@ fs::path cache_path(const fs::path& cache_dir, const std::string& frame_id, std:
   if (extension.empty()) throw Error("cache extension is empty", {"", frame_id});
   return cache_dir / (frame_id + "." + std::string(extension));
 }
+
+std::vector<FrameRef> select_frames(const std::vector<FrameRef>& frames, const std::string& list) {
+  std::ifstream file;
+  std::istream* in = &std::cin;
+  if (list != "-") {
+    file.open(list);
+    if (!file) throw Error("cannot open frame list", {list, ""});
+    in = &file;
+  }
+  std::set<std::string> wanted;
+  std::vector<std::string> order;
+  for (std::string line; std::getline(*in, line);) {
+    const auto b = line.find_first_not_of(" \t\r");
+    if (b == std::string::npos || line[b] == '#') continue;
+    const auto e = line.find_last_not_of(" \t\r");
+    wanted.insert(line.substr(b, e - b + 1));
+  }
+  std::vector<FrameRef> out;
+  std::set<std::string> matched;
+  for (const auto& f : frames) {
+    for (const std::string& key : {f.id, f.points.string(), fs::weakly_canonical(f.points).string()}) {
+      if (wanted.count(key)) {
+        out.push_back(f);
+        matched.insert(key);
+        break;
+      }
+    }
+  }
+  for (const auto& w : wanted) {
+    bool found = matched.count(w) > 0;
+    if (!found && fs::exists(w)) {
+      const auto c = fs::weakly_canonical(w).string();
+      for (const auto& f : out)
+        if (fs::weakly_canonical(f.points).string() == c) found = true;
+    }
+    if (!found) throw UsageError("frame list entry '" + w + "' is not a frame of the dataset", {list, ""});
+  }
+  return out;
+}
+
 
 }  // namespace psa::data

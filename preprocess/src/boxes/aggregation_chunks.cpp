@@ -66,7 +66,7 @@ std::uint64_t AggregationChunks::dependency_of(const std::string& frame_id) {
 void AggregationChunks::process(Block& block, FrameBoxer& boxer) {
   // One scan at a time: read, fit its own boxes, keep its clustered points; then link and fit the unions.
   std::vector<std::shared_ptr<ChunkFrame>> loaded;
-  std::vector<FrameClusters> clusters;
+  std::vector<ScanClusters> clusters;
   for (const std::size_t m : block.members) {
     const data::FrameRef& ref = frames_[m];
     const fs::path file = data::cache_path(clusters_dir_, ref.id, cache::extension_of(cache::CacheKind::cluster));
@@ -88,7 +88,7 @@ void AggregationChunks::process(Block& block, FrameBoxer& boxer) {
     }
     loaded.push_back(std::move(f));
   }
-  const AggregationStats stats = aggregate_boxes(std::span<FrameClusters>(clusters), boxer, params_);
+  const AggregationStats stats = aggregate_boxes(std::span<ScanClusters>(clusters), boxer, params_);
   if (!loaded.empty()) {
     loaded.front()->ms_link = stats.ms_link;
     loaded.front()->ms_union = stats.ms_union;

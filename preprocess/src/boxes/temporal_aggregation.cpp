@@ -83,7 +83,7 @@ constexpr std::int32_t kShared = -1;
 
 Eigen::Vector3d point_of(const PointCloud& c, std::size_t i) { return Eigen::Vector3d(c.x[i], c.y[i], c.z[i]); }
 
-FrameFootprints footprints_of(const FrameClusters& f, double voxel) {
+FrameFootprints footprints_of(const ScanClusters& f, double voxel) {
   FrameFootprints out;
   out.clusters.resize(f.clusters());
   out.owner.reserve(f.points.size() / 4);
@@ -243,10 +243,10 @@ std::vector<ObjectTrack> tracks_from_links(std::vector<Link> links, const std::v
 
 }  // namespace
 
-FrameClusters gather_clusters(const PointCloud& cloud, std::span<const std::int32_t> labels, const Eigen::Isometry3d& pose) {
+ScanClusters gather_clusters(const PointCloud& cloud, std::span<const std::int32_t> labels, const Eigen::Isometry3d& pose) {
   check_per_point_size(labels.size(), cloud.size(), "labels");
   if (!pose.matrix().allFinite()) throw Error("the frame's pose is not finite");
-  FrameClusters out;
+  ScanClusters out;
   out.pose = pose;
   std::int32_t clusters = 0;
   for (std::size_t i = 0; i < labels.size(); ++i) {
@@ -269,12 +269,12 @@ FrameClusters gather_clusters(const PointCloud& cloud, std::span<const std::int3
   return out;
 }
 
-std::vector<ObjectTrack> link_object_tracks(std::span<const FrameClusters> frames, const AggregationParams& params) {
+std::vector<ObjectTrack> link_object_tracks(std::span<const ScanClusters> frames, const AggregationParams& params) {
   params.validate();
   if (!params.enabled()) return {};
   std::vector<FrameFootprints> prints;
   std::vector<std::size_t> first_node{0};
-  for (const FrameClusters& f : frames) {
+  for (const ScanClusters& f : frames) {
     prints.push_back(footprints_of(f, params.link_voxel));
     first_node.push_back(first_node.back() + prints.back().clusters.size());
   }
@@ -290,8 +290,8 @@ std::vector<ObjectTrack> link_object_tracks(std::span<const FrameClusters> frame
 
 namespace {
 
-std::vector<FrameClusters> gather_all(std::span<const SequenceFrame> frames) {
-  std::vector<FrameClusters> out;
+std::vector<ScanClusters> gather_all(std::span<const SequenceFrame> frames) {
+  std::vector<ScanClusters> out;
   for (std::size_t f = 0; f < frames.size(); ++f) {
     if (!frames[f].cloud) throw Error("aggregation frame " + std::to_string(f) + " has no cloud");
     try {
@@ -307,16 +307,16 @@ std::vector<FrameClusters> gather_all(std::span<const SequenceFrame> frames) {
 
 std::vector<ObjectTrack> link_object_tracks(std::span<const SequenceFrame> frames, const AggregationParams& params) {
   params.validate();
-  const std::vector<FrameClusters> clusters = gather_all(frames);
-  return link_object_tracks(std::span<const FrameClusters>(clusters), params);
+  const std::vector<ScanClusters> clusters = gather_all(frames);
+  return link_object_tracks(std::span<const ScanClusters>(clusters), params);
 }
 
 namespace {
 
-std::size_t cluster_size(const FrameClusters& f, std::int32_t c) { return f.offsets[static_cast<std::size_t>(c) + 1] - f.offsets[static_cast<std::size_t>(c)]; }
+std::size_t cluster_size(const ScanClusters& f, std::int32_t c) { return f.offsets[static_cast<std::size_t>(c) + 1] - f.offsets[static_cast<std::size_t>(c)]; }
 
 // The reference member of a track: the one with most points (the earliest of equals).
-std::size_t reference_member(const ObjectTrack& t, std::span<const FrameClusters> frames) {
+std::size_t reference_member(const ObjectTrack& t, std::span<const ScanClusters> frames) {
   std::size_t best = 0;
   for (std::size_t m = 1; m < t.members.size(); ++m)
     if (cluster_size(frames[t.members[m].frame], t.members[m].cluster) > cluster_size(frames[t.members[best].frame], t.members[best].cluster)) best = m;
@@ -357,7 +357,7 @@ class LocalGrid {
 // others by frame, so the result does not depend on threads), kept where at least min_support members have points
 // in the same link voxel, then the lowest and highest point of each union_voxel column. Voxels and columns are
 // cells of grids over the union itself.
-PointCloud track_union(const ObjectTrack& t, const ClusterRef& own, std::span<const FrameClusters> frames, const AggregationParams& p) {
+PointCloud track_union(const ObjectTrack& t, const ClusterRef& own, std::span<const ScanClusters> frames, const AggregationParams& p) {
   const Eigen::Isometry3d to_ref = frames[own.frame].pose.inverse();
   std::vector<ClusterRef> order{own};
   for (const ClusterRef& m : t.members)
@@ -369,7 +369,7 @@ PointCloud track_union(const ObjectTrack& t, const ClusterRef& own, std::span<co
   std::vector<std::uint32_t> member_of;
   member_of.reserve(total);
   for (std::uint32_t k = 0; k < order.size(); ++k) {
-    const FrameClusters& f = frames[order[k].frame];
+    const ScanClusters& f = frames[order[k].frame];
     const Eigen::Isometry3d move = to_ref * f.pose;
     const std::size_t begin = f.offsets[static_cast<std::size_t>(order[k].cluster)], end = f.offsets[static_cast<std::size_t>(order[k].cluster) + 1];
     for (std::size_t i = begin; i < end; ++i) {
@@ -427,15 +427,15 @@ void replace_record(FrameBoxes& boxes, std::int32_t cluster, cache::BoxRecord re
 
 }  // namespace
 
-AggregationStats aggregate_boxes(std::span<FrameClusters> frames, FrameBoxer& boxer, const AggregationParams& params) {
+AggregationStats aggregate_boxes(std::span<ScanClusters> frames, FrameBoxer& boxer, const AggregationParams& params) {
   AggregationStats stats;
   auto t0 = std::chrono::steady_clock::now();
-  stats.tracks = link_object_tracks(std::span<const FrameClusters>(frames.data(), frames.size()), params);
+  stats.tracks = link_object_tracks(std::span<const ScanClusters>(frames.data(), frames.size()), params);
   stats.ms_link = ms_since(t0);
   t0 = std::chrono::steady_clock::now();
   for (const ObjectTrack& t : stats.tracks) {
     const ClusterRef own = t.members[reference_member(t, frames)];
-    FrameClusters& ref = frames[own.frame];
+    ScanClusters& ref = frames[own.frame];
     if (ref.boxes.records.size() != ref.clusters() || ref.boxes.ground_z.size() != ref.clusters())
       throw Error("aggregation frame " + std::to_string(own.frame) + " has " + std::to_string(ref.boxes.records.size()) + " box records for " +
                   std::to_string(ref.clusters()) + " clusters");
@@ -464,11 +464,11 @@ AggregationStats aggregate_boxes(std::span<FrameClusters> frames, FrameBoxer& bo
 
 AggregatedBoxes aggregate_boxes(std::span<const SequenceFrame> frames, FrameBoxer& boxer, const AggregationParams& params) {
   params.validate();
-  std::vector<FrameClusters> clusters = gather_all(frames);
+  std::vector<ScanClusters> clusters = gather_all(frames);
   for (std::size_t f = 0; f < frames.size(); ++f) clusters[f].boxes = boxer.run(*frames[f].cloud, frames[f].labels);
   AggregatedBoxes out;
-  out.stats = aggregate_boxes(std::span<FrameClusters>(clusters), boxer, params);
-  for (FrameClusters& c : clusters) out.frames.push_back(std::move(c.boxes));
+  out.stats = aggregate_boxes(std::span<ScanClusters>(clusters), boxer, params);
+  for (ScanClusters& c : clusters) out.frames.push_back(std::move(c.boxes));
   return out;
 }
 

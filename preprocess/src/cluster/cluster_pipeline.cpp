@@ -47,12 +47,16 @@ void apply_dataset_defaults(ClusterPipelineParams& p, data::FrameFormat format) 
   }
 }
 
-FrameClusters cluster_frame(PointCloud& cloud, PatchworkPP& ground, const ClusterPipelineParams& P) {
-  FrameClusters out;
+void condition_input(PointCloud& cloud, const ClusterPipelineParams& P) {
   if (P.input.z_offset != 0)
     for (auto& z : cloud.z) z = static_cast<float>(z + P.input.z_offset);
   if (P.input.intensity_scale != 1)
     for (auto& v : cloud.intensity) v = static_cast<float>(v * P.input.intensity_scale);
+}
+
+FrameClusters cluster_frame(PointCloud& cloud, PatchworkPP& ground, const ClusterPipelineParams& P) {
+  FrameClusters out;
+  condition_input(cloud, P);
   auto t0 = std::chrono::steady_clock::now();
   ground.set_stateless(P.stateless_ground);
   const GroundSegmentation seg = ground.estimate(cloud);

@@ -50,6 +50,11 @@ void check_frame_id(const std::string& id, const std::string& file = "");
 // Sorts by id and rejects duplicate ids, naming both files.
 void sort_frames(std::vector<FrameRef>& frames);
 
+// The frames of `frames` whose id or path (as given or canonical) is listed in the file `list` ("-" = stdin; one
+// entry per line, blank lines and '#' comments ignored), in dataset order. An entry that is not a frame of the
+// dataset is a psa::UsageError naming it and the list.
+std::vector<FrameRef> select_frames(const std::vector<FrameRef>& frames, const std::string& list);
+
 // CACHE_DIR/<id>.<extension> ("ext" or ".ext"); checks the id.
 std::filesystem::path cache_path(const std::filesystem::path& cache_dir, const std::string& frame_id,
                                  std::string_view extension);

@@ -57,7 +57,7 @@ struct SequenceFrame {
 
 // What aggregation keeps of a scan once its single-scan boxes are fitted: the clustered points alone (finite, label
 // >= 0) grouped by cluster, in the scan's own coordinates, so a block of scans costs a fraction of their clouds.
-struct FrameClusters {
+struct ScanClusters {
   PointCloud points;                    // cluster c is points [offsets[c], offsets[c + 1])
   std::vector<std::uint32_t> offsets;   // clusters + 1 entries
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
@@ -68,7 +68,7 @@ struct FrameClusters {
 
 // Groups a scan's clustered points. psa::Error when labels and cloud differ in size, a label is below -2 or the
 // pose is not finite.
-FrameClusters gather_clusters(const PointCloud& cloud, std::span<const std::int32_t> labels, const Eigen::Isometry3d& pose);
+ScanClusters gather_clusters(const PointCloud& cloud, std::span<const std::int32_t> labels, const Eigen::Isometry3d& pose);
 
 struct ClusterRef {
   std::uint32_t frame = 0;   // index into the frames given
@@ -82,7 +82,7 @@ struct ObjectTrack {
 };
 
 // Links the clusters of `frames` (in time order) into tracks; deterministic.
-std::vector<ObjectTrack> link_object_tracks(std::span<const FrameClusters> frames, const AggregationParams& params);
+std::vector<ObjectTrack> link_object_tracks(std::span<const ScanClusters> frames, const AggregationParams& params);
 // The same from whole scans; psa::Error naming the frame index for bad input.
 std::vector<ObjectTrack> link_object_tracks(std::span<const SequenceFrame> frames, const AggregationParams& params);
 
@@ -99,7 +99,7 @@ struct AggregationStats {
 // the reference's own cluster, and the resulting record (box, tag, reason) is moved into every member's frame.
 // Aggregated records carry aggregated_frames = the track's size and points = the union's. A union rejected by the
 // filters while some member's own box was accepted is not written: the members keep their own boxes.
-AggregationStats aggregate_boxes(std::span<FrameClusters> frames, FrameBoxer& boxer, const AggregationParams& params);
+AggregationStats aggregate_boxes(std::span<ScanClusters> frames, FrameBoxer& boxer, const AggregationParams& params);
 
 // Whole scans: FrameBoxer::run on each, then the above. Returns every frame's records.
 struct AggregatedBoxes {

@@ -44,6 +44,9 @@ struct FrameClusters {
   double ms_ground = 0, ms_cluster = 0;
 };
 
+// The input conditioning cluster_frame applies first: z offset and intensity scale, in place.
+void condition_input(PointCloud& cloud, const ClusterPipelineParams& params);
+
 // `ground` is the estimator (its A-GLE state advances unless stateless). `cloud` is modified in place by the
 // input conditioning (z offset, intensity scale).
 FrameClusters cluster_frame(PointCloud& cloud, PatchworkPP& ground, const ClusterPipelineParams& params);
