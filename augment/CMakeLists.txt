@@ -12,7 +12,10 @@ target_link_libraries(psa-augment-bench PRIVATE psa_augment)
 
 # The preview tool reads PCD/PLY and writes PNGs: it needs PCL and OpenCV, which the trainer-only build leaves out.
 if(NOT PSA_TRAINER_ONLY)
+  add_library(psa_augment_preview STATIC preview/src/preview.cpp)
+  target_include_directories(psa_augment_preview PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/preview/include)  # not installed: OpenCV stays out of the package
+  target_link_libraries(psa_augment_preview PUBLIC psa_augment PRIVATE psa::opencv)
   add_executable(psa-augment tools/psa_augment.cpp)
-  target_link_libraries(psa-augment PRIVATE psa_augment psa_data_pcl psa::opencv CLI11::CLI11)
+  target_link_libraries(psa-augment PRIVATE psa_augment psa_augment_preview psa_data_pcl CLI11::CLI11)
   psa_install_tools(psa-augment)
 endif()
