@@ -66,27 +66,8 @@ class FitboxesBatch {
       o.status = FrameStatus::skipped;
       return o;
     }
-    FrameBoxes result;
-    std::shared_ptr<const ChunkFrame> loaded;
-    if (chunks_) {
-      loaded = chunks_->frame(ref.id, boxers_[static_cast<std::size_t>(w)]);
-      result = loaded->boxes;
-      o.ms["read"] = psa::ms_since(t0);
-    } else {
-      auto own = std::make_shared<ChunkFrame>();
-      own->frame = data::read_frame(ref);
-      own->clusters = cache::read_cluster_cache(cluster_file);
-      cache::check_point_count(own->clusters.header, own->frame.cloud.size(), cluster_file);
-      own->point_count = own->frame.cloud.size();
-      o.ms["read"] = psa::ms_since(t0);
-      try {
-        own->boxes = boxers_[static_cast<std::size_t>(w)].run(own->frame.cloud, own->clusters.labels);
-      } catch (const Error& e) {
-        throw e.with_context({cluster_file.string(), ref.id});
-      }
-      result = own->boxes;
-      loaded = std::move(own);
-    }
+    const std::shared_ptr<const ChunkFrame> loaded = load(ref, w, cluster_file, t0, o);
+    FrameBoxes result = loaded->boxes;
     const data::Frame& frame = loaded->frame;
     const cache::ClusterCache& clusters = loaded->clusters;
     o.ms["group"] = result.ms_group;
@@ -125,18 +106,45 @@ class FitboxesBatch {
     o.stats["accepted"] = result.accepted;
     for (const auto& [tag, count] : result.tag_counts)
       if (tag != cache::kAcceptedTag) o.stats["tag_" + tag] = count;
-    if (o_.eval && gt) {  // frames without GT boxes are not scored
-      auto matches = match_gt_boxes(frame.cloud, clusters.labels, result.records, *gt);
-      std::size_t counted = 0;
-      for (const auto& m : matches) counted += m.counted ? 1 : 0;
-      o.stats["gt_objects_counted"] = counted;
-      std::lock_guard<std::mutex> lock(eval_mutex_);
-      matches_.insert(matches_.end(), matches.begin(), matches.end());
-    }
+    if (o_.eval && gt) score(frame, clusters.labels, result.records, *gt, o);  // frames without GT boxes are not scored
     return o;
   }
 
  private:
+  // The frame's records (fitted here, or taken from its aggregation block) and, when needed, what was read. The
+  // "read" time runs from `start` to the end of reading (for a block: of processing it).
+  std::shared_ptr<const ChunkFrame> load(const data::FrameRef& ref, int w, const fs::path& cluster_file, std::chrono::steady_clock::time_point start,
+                                         FrameOutcome& o) {
+    FrameBoxer& boxer = boxers_[static_cast<std::size_t>(w)];
+    if (chunks_) {
+      auto block = chunks_->frame(ref.id, boxer);
+      o.ms["read"] = psa::ms_since(start);
+      return block;
+    }
+    auto own = std::make_shared<ChunkFrame>();
+    own->frame = data::read_frame(ref);
+    own->clusters = cache::read_cluster_cache(cluster_file);
+    cache::check_point_count(own->clusters.header, own->frame.cloud.size(), cluster_file);
+    own->point_count = own->frame.cloud.size();
+    o.ms["read"] = psa::ms_since(start);
+    try {
+      own->boxes = boxer.run(own->frame.cloud, own->clusters.labels);
+    } catch (const Error& e) {
+      throw e.with_context({cluster_file.string(), ref.id});
+    }
+    return own;
+  }
+
+  void score(const data::Frame& frame, const std::vector<std::int32_t>& labels, const std::vector<cache::BoxRecord>& records,
+             const std::vector<data::GtBox>& gt, FrameOutcome& o) {
+    auto matches = match_gt_boxes(frame.cloud, labels, records, gt);
+    std::size_t counted = 0;
+    for (const auto& m : matches) counted += m.counted ? 1 : 0;
+    o.stats["gt_objects_counted"] = counted;
+    std::lock_guard<std::mutex> lock(eval_mutex_);
+    matches_.insert(matches_.end(), matches.begin(), matches.end());
+  }
+
   FitboxesOptions o_;
   std::string canonical_;
   std::uint64_t params_hash_ = 0;

@@ -50,6 +50,35 @@ std::vector<std::uint8_t> read_index_mask(const fs::path& file, std::size_t n) {
   return mask;
 }
 
+
+// One text line per frame from its JSON record.
+void print_frame_line(const nlohmann::json& j, bool eval) {
+  const auto points = j["points"].get<std::size_t>(), ground = j["ground"].get<std::size_t>();
+  std::printf("%-28s points %7zu ground %7zu (%5.1f%%) %7.2f ms", j["frame"].get<std::string>().c_str(), points, ground,
+              points == 0 ? 0.0 : 100.0 * static_cast<double>(ground) / static_cast<double>(points), j["ms"].get<double>());
+  if (eval)
+    std::printf("  strict P %.4f R %.4f F1 %.4f  patchwork P %.4f R %.4f F1 %.4f", j["strict"]["P"].get<double>(), j["strict"]["R"].get<double>(),
+                j["strict"]["F1"].get<double>(), j["patchwork"]["P"].get<double>(), j["patchwork"]["R"].get<double>(),
+                j["patchwork"]["F1"].get<double>());
+  if (j.contains("agreement")) std::printf("  agreement %.4f", j["agreement"].get<double>());
+  std::printf("\n");
+}
+
+void print_summary(const GroundRunOptions& o, const GroundScores& total, std::size_t scored, std::size_t failed, double total_ms) {
+  const std::size_t done = o.inputs.size() - failed;
+  if (o.json) {
+    nlohmann::json s{{"summary", true}, {"frames", done}, {"failed", failed}, {"ms_mean", done ? total_ms / static_cast<double>(done) : 0.0}};
+    if (scored) {
+      s["strict_F1"] = total.strict.f1();
+      s["patchwork_F1"] = total.patchwork.f1();
+    }
+    std::printf("%s\n", s.dump().c_str());
+  } else if (scored) {
+    std::printf("overall (%zu frames): strict P %.4f R %.4f F1 %.4f  patchwork P %.4f R %.4f F1 %.4f\n", scored, total.strict.precision(),
+                total.strict.recall(), total.strict.f1(), total.patchwork.precision(), total.patchwork.recall(), total.patchwork.f1());
+  }
+}
+
 }  // namespace
 
 int run_ground_frames(const GroundRunOptions& o, const PatchworkppParams& params) {
@@ -109,34 +138,14 @@ int run_ground_frames(const GroundRunOptions& o, const PatchworkppParams& params
       if (o.json) {
         std::printf("%s\n", j.dump().c_str());
       } else {
-        std::printf("%-28s points %7zu ground %7zu (%5.1f%%) %7.2f ms", ref.id.c_str(), frame.cloud.size(),
-                    seg.ground.size(), frame.cloud.empty() ? 0.0 : 100.0 * seg.ground.size() / frame.cloud.size(), ms);
-        if (o.eval)
-          std::printf("  strict P %.4f R %.4f F1 %.4f  patchwork P %.4f R %.4f F1 %.4f",
-                      j["strict"]["P"].get<double>(), j["strict"]["R"].get<double>(), j["strict"]["F1"].get<double>(),
-                      j["patchwork"]["P"].get<double>(), j["patchwork"]["R"].get<double>(),
-                      j["patchwork"]["F1"].get<double>());
-        if (j.contains("agreement")) std::printf("  agreement %.4f", j["agreement"].get<double>());
-        std::printf("\n");
+        print_frame_line(j, o.eval);
       }
     } catch (const Error& e) {
       ++failed;
       log::error(e.with_context({path.string(), ""}).what());
     }
   }
-  const std::size_t done = o.inputs.size() - failed;
-  if (o.json) {
-    nlohmann::json s{{"summary", true}, {"frames", done}, {"failed", failed}, {"ms_mean", done ? total_ms / done : 0.0}};
-    if (scored) {
-      s["strict_F1"] = total.strict.f1();
-      s["patchwork_F1"] = total.patchwork.f1();
-    }
-    std::printf("%s\n", s.dump().c_str());
-  } else if (scored) {
-    std::printf("overall (%zu frames): strict P %.4f R %.4f F1 %.4f  patchwork P %.4f R %.4f F1 %.4f\n", scored,
-                total.strict.precision(), total.strict.recall(), total.strict.f1(), total.patchwork.precision(),
-                total.patchwork.recall(), total.patchwork.f1());
-  }
+  print_summary(o, total, scored, failed, total_ms);
   if (failed) log::error(std::to_string(failed) + " of " + std::to_string(o.inputs.size()) + " frames failed");
   return failed ? 1 : 0;
 }
