@@ -121,17 +121,9 @@ struct KindReport {
   std::map<CacheState, std::size_t> counts;
 };
 
-}  // namespace
-
-int verify_dataset_caches(const VerifyOptions& opt) {
-  if (opt.clusters_dir.empty() && opt.boxes_dir.empty())
-    throw psa::UsageError("--verify needs --clusters DIR and/or --boxes DIR: the caches to check");
-  if (!opt.box_params_hash.empty() && opt.boxes_dir.empty()) throw psa::UsageError("--box-params-hash needs --boxes");
-  if (!opt.cluster_params_hash.empty() && opt.clusters_dir.empty()) throw psa::UsageError("--cluster-params-hash needs --clusters");
-  psa::data::DiscoveryParams dp;
-  dp.format = psa::data::parse_frame_format(opt.format);
-  const std::vector<psa::data::FrameRef> frames = psa::data::discover_frames(opt.dataset, dp);
-
+// Reads every frame's caches of each kind, then checks them against their frames (source identity, parameters)
+// and, with both kinds, each box cache's dependency on its frame's cluster cache.
+std::vector<KindReport> check_caches(const VerifyOptions& opt, const std::vector<psa::data::FrameRef>& frames) {
   std::vector<KindReport> kinds;
   if (!opt.clusters_dir.empty()) kinds.push_back({psa::cache::CacheKind::cluster, opt.clusters_dir, {}, {}, {}, {}});
   if (!opt.boxes_dir.empty()) kinds.push_back({psa::cache::CacheKind::box, opt.boxes_dir, {}, {}, {}, {}});
@@ -171,8 +163,18 @@ int verify_dataset_caches(const VerifyOptions& opt) {
       }
     }
   }
+  return kinds;
+}
 
-  std::vector<std::string> rerun;
+// Counts per kind and state, the problem list and the frames to re-run, as text and JSON.
+struct VerifyReport {
+  std::vector<std::string> rerun;  // frames with a missing, stale or corrupt cache
+  json summary;
+  std::string text;
+};
+
+VerifyReport report_checks(const VerifyOptions& opt, const std::vector<psa::data::FrameRef>& frames, std::vector<KindReport>& kinds) {
+  VerifyReport r;
   json problems = json::array();
   std::ostringstream text;
   for (std::size_t i = 0; i < frames.size(); ++i) {
@@ -187,37 +189,52 @@ int verify_dataset_caches(const VerifyOptions& opt) {
       text << frames[i].id << "  " << psa::cache::kind_name(k.kind) << "  " << state_name(c.state) << "  " << c.file.string() << ": " << c.reason
            << "\n";
     }
-    if (bad) rerun.push_back(frames[i].id);
+    if (bad) r.rerun.push_back(frames[i].id);
   }
 
-  json summary = json{{"dataset", opt.dataset}, {"frames", frames.size()}, {"frames_to_rerun", rerun.size()}, {"ok", rerun.empty()}};
+  r.summary = json{{"dataset", opt.dataset}, {"frames", frames.size()}, {"frames_to_rerun", r.rerun.size()}, {"ok", r.rerun.empty()}};
   for (const auto& k : kinds) {
     json kj = {{"dir", k.dir},
                {"params_hash", k.params_hash ? json(psa::to_hex(*k.params_hash)) : json(nullptr)},
                {"params_hash_from", k.params_origin}};
     for (CacheState s : {CacheState::ok, CacheState::missing, CacheState::stale, CacheState::corrupt})
       kj[state_name(s)] = k.counts.count(s) ? k.counts.at(s) : 0;
-    summary[std::string(psa::cache::kind_name(k.kind))] = kj;
+    r.summary[std::string(psa::cache::kind_name(k.kind))] = kj;
     text << psa::cache::kind_name(k.kind) << " caches in " << k.dir << ": " << kj["ok"].get<std::size_t>() << " ok, "
          << kj["missing"].get<std::size_t>() << " missing, " << kj["stale"].get<std::size_t>() << " stale, "
          << kj["corrupt"].get<std::size_t>() << " corrupt of " << frames.size() << " frames"
          << (k.params_hash ? " (params hash " + psa::to_hex(*k.params_hash) + ", " + k.params_origin + ")" : std::string()) << "\n";
   }
-  text << (rerun.empty() ? "all " + std::to_string(frames.size()) + " frames verified"
-                         : std::to_string(rerun.size()) + " of " + std::to_string(frames.size()) + " frames need a re-run")
+  text << (r.rerun.empty() ? "all " + std::to_string(frames.size()) + " frames verified"
+                         : std::to_string(r.rerun.size()) + " of " + std::to_string(frames.size()) + " frames need a re-run")
        << "\n";
-  summary["problems"] = problems;
+  r.summary["problems"] = problems;
+  r.text = text.str();
+  return r;
+}
 
+}  // namespace
+
+int verify_dataset_caches(const VerifyOptions& opt) {
+  if (opt.clusters_dir.empty() && opt.boxes_dir.empty())
+    throw psa::UsageError("--verify needs --clusters DIR and/or --boxes DIR: the caches to check");
+  if (!opt.box_params_hash.empty() && opt.boxes_dir.empty()) throw psa::UsageError("--box-params-hash needs --boxes");
+  if (!opt.cluster_params_hash.empty() && opt.clusters_dir.empty()) throw psa::UsageError("--cluster-params-hash needs --clusters");
+  psa::data::DiscoveryParams dp;
+  dp.format = psa::data::parse_frame_format(opt.format);
+  const std::vector<psa::data::FrameRef> frames = psa::data::discover_frames(opt.dataset, dp);
+  std::vector<KindReport> kinds = check_caches(opt, frames);
+  const VerifyReport report = report_checks(opt, frames, kinds);
   if (!opt.missing_list.empty()) {
     std::string list;
-    for (const auto& id : rerun) list += id + "\n";
+    for (const auto& id : report.rerun) list += id + "\n";
     psa::write_file_atomic(opt.missing_list, list);
   }
   if (opt.json_output)
-    std::puts(summary.dump(1, ' ', false, json::error_handler_t::replace).c_str());
+    std::puts(report.summary.dump(1, ' ', false, json::error_handler_t::replace).c_str());
   else
-    std::fputs(text.str().c_str(), stdout);
-  return rerun.empty() ? 0 : 1;
+    std::fputs(report.text.c_str(), stdout);
+  return report.rerun.empty() ? 0 : 1;
 }
 
 
