@@ -108,14 +108,9 @@ nlohmann::ordered_json meta_json(const DatasetOptions& o, const data::SensorMode
   return m;
 }
 
-}  // namespace
-
-DatasetSummary write_dataset(const DatasetOptions& o, const std::function<void()>& on_frame) {
-  validate(o);
-  const data::SensorModel& sensor = data::sensor_by_name(o.sensor);
-  make_dir(o.out / "sequences");
-
-  // Scenes are cheap next to rendering, so they are built up front; workers then share them read-only.
+// Scenes are cheap next to rendering, so they are built up front (with each sequence's folders, meta.json and
+// poses.txt); workers then share them read-only.
+std::vector<Scene> build_scenes(const DatasetOptions& o, const data::SensorModel& sensor) {
   std::vector<Scene> scenes;
   scenes.reserve(static_cast<std::size_t>(o.sequences));
   for (int s = 0; s < o.sequences; ++s) {
@@ -130,7 +125,51 @@ DatasetSummary write_dataset(const DatasetOptions& o, const std::function<void()
     write_file_atomic(dir / "meta.json", meta_json(o, sensor, seq, scene_seed, scenes.back()).dump(1) + "\n");
     write_file_atomic(dir / "poses.txt", poses_text(scenes.back(), sensor, o.frames));
   }
+  return scenes;
+}
 
+// One frame's files; the KITTI layout's label and calib before its scan, so a velodyne file present means the
+// KITTI frame is complete (and the SemanticKITTI .bin comes after its .label and .json for the same reason).
+RenderedFrame write_frame(const DatasetOptions& o, const Scene& scene, const data::SensorModel& sensor, const data::KittiCalib& calib, int seq, int f) {
+  Rng rng(derive_seed(o.seed, kFrameStream, static_cast<std::uint64_t>(seq), static_cast<std::uint64_t>(f)));
+  RenderedFrame frame = render_frame(scene, sensor, f / sensor.frame_rate_hz, o.render, rng);
+  const fs::path dir = o.out / "sequences" / sequence_name(seq);
+  data::write_semantickitti_labels(dir / "labels" / (frame_name(f) + ".label"), frame.labels);
+  data::write_boxes_json(dir / "boxes" / (frame_name(f) + ".json"), frame.boxes,
+                         {{"frame", sequence_name(seq) + "/" + frame_name(f)}, {"sensor", sensor.short_name}});
+  data::write_kitti_bin(dir / "velodyne" / (frame_name(f) + ".bin"), frame.cloud);
+  if (o.kitti) {
+    const fs::path kitti = o.out / "kitti" / "training";
+    const std::string id = kitti_frame_id(seq, f, o.frames);
+    data::write_kitti_label(kitti / "label_2" / (id + ".txt"), kitti_objects_for_frame(frame.cloud, frame.labels, frame.boxes, calib, o.kitti_params));
+    write_file_atomic(kitti / "calib" / (id + ".txt"), data::kitti_calib_to_text(calib));
+    data::write_kitti_bin(kitti / "velodyne" / (id + ".bin"), frame.cloud);
+  }
+  return frame;
+}
+
+// The KITTI layout's frames.txt (NNNNNN XX/NNNNNN) and ImageSets/train.txt.
+void write_kitti_lists(const DatasetOptions& o) {
+  std::string mapping, ids;
+  for (int s = 0; s < o.sequences; ++s)
+    for (int f = 0; f < o.frames; ++f) {
+      const int seq = o.first_sequence + s;
+      const std::string id = kitti_frame_id(seq, f, o.frames);
+      mapping += id + " " + sequence_name(seq) + "/" + frame_name(f) + "\n";
+      ids += id + "\n";
+    }
+  write_file_atomic(o.out / "kitti" / "training" / "frames.txt", mapping);
+  make_dir(o.out / "kitti" / "ImageSets");
+  write_file_atomic(o.out / "kitti" / "ImageSets" / "train.txt", ids);
+}
+
+}  // namespace
+
+DatasetSummary write_dataset(const DatasetOptions& o, const std::function<void()>& on_frame) {
+  validate(o);
+  const data::SensorModel& sensor = data::sensor_by_name(o.sensor);
+  make_dir(o.out / "sequences");
+  const std::vector<Scene> scenes = build_scenes(o, sensor);
   const data::KittiCalib calib = virtual_kitti_calib();
   if (o.kitti) o.kitti_params.validate();
   const std::size_t total = static_cast<std::size_t>(o.sequences) * static_cast<std::size_t>(o.frames);
@@ -145,31 +184,15 @@ DatasetSummary write_dataset(const DatasetOptions& o, const std::function<void()
       const int s = static_cast<int>(task / static_cast<std::size_t>(o.frames));
       const int f = static_cast<int>(task % static_cast<std::size_t>(o.frames));
       const int seq = o.first_sequence + s;
-      const std::string frame_id = sequence_name(seq) + "/" + frame_name(f);
       try {
-        Rng rng(derive_seed(o.seed, kFrameStream, static_cast<std::uint64_t>(seq), static_cast<std::uint64_t>(f)));
-        const RenderedFrame frame =
-            render_frame(scenes[static_cast<std::size_t>(s)], sensor, f / sensor.frame_rate_hz, o.render, rng);
-        const fs::path dir = o.out / "sequences" / sequence_name(seq);
-        data::write_semantickitti_labels(dir / "labels" / (frame_name(f) + ".label"), frame.labels);
-        data::write_boxes_json(dir / "boxes" / (frame_name(f) + ".json"), frame.boxes,
-                               {{"frame", frame_id}, {"sensor", sensor.short_name}});
-        data::write_kitti_bin(dir / "velodyne" / (frame_name(f) + ".bin"), frame.cloud);
-        if (o.kitti) {
-          // Label and calib first, the scan last: a velodyne file present means the KITTI frame is complete.
-          const fs::path kitti = o.out / "kitti" / "training";
-          const std::string id = kitti_frame_id(seq, f, o.frames);
-          data::write_kitti_label(kitti / "label_2" / (id + ".txt"), kitti_objects_for_frame(frame.cloud, frame.labels, frame.boxes, calib, o.kitti_params));
-          write_file_atomic(kitti / "calib" / (id + ".txt"), data::kitti_calib_to_text(calib));
-          data::write_kitti_bin(kitti / "velodyne" / (id + ".bin"), frame.cloud);
-        }
+        const RenderedFrame frame = write_frame(o, scenes[static_cast<std::size_t>(s)], sensor, calib, seq, f);
         points += frame.cloud.size();
         boxes += frame.boxes.size();
         ++written;
         if (on_frame) on_frame();
       } catch (const Error& e) {
         std::lock_guard<std::mutex> lock(error_mutex);
-        if (!first_error) first_error = std::make_exception_ptr(e.with_context({"", frame_id}));
+        if (!first_error) first_error = std::make_exception_ptr(e.with_context({"", sequence_name(seq) + "/" + frame_name(f)}));
         failed = true;
       } catch (...) {
         std::lock_guard<std::mutex> lock(error_mutex);
@@ -187,19 +210,7 @@ DatasetSummary write_dataset(const DatasetOptions& o, const std::function<void()
     for (auto& t : pool) t.join();
   }
   if (first_error) std::rethrow_exception(first_error);
-  if (o.kitti) {
-    std::string mapping, ids;
-    for (int s = 0; s < o.sequences; ++s)
-      for (int f = 0; f < o.frames; ++f) {
-        const int seq = o.first_sequence + s;
-        const std::string id = kitti_frame_id(seq, f, o.frames);
-        mapping += id + " " + sequence_name(seq) + "/" + frame_name(f) + "\n";
-        ids += id + "\n";
-      }
-    write_file_atomic(o.out / "kitti" / "training" / "frames.txt", mapping);
-    make_dir(o.out / "kitti" / "ImageSets");
-    write_file_atomic(o.out / "kitti" / "ImageSets" / "train.txt", ids);
-  }
+  if (o.kitti) write_kitti_lists(o);
   return {written.load(), points.load(), boxes.load()};
 }
 
