@@ -70,6 +70,97 @@ void check_positive(const SensorReader& r, double v, const char* what) {
   if (!(v > 0) || !std::isfinite(v)) r.fail(std::string(what) + " must be positive, got " + fmt(v));
 }
 
+// The scalar fields' ranges.
+void check_scalars(const SensorReader& r, const SensorModel& s) {
+  if (s.channels < 1 || s.channels > 1024) r.fail("channels must be in [1, 1024], got " + std::to_string(s.channels));
+  if (s.columns < 1 || s.columns > 65536) r.fail("columns must be in [1, 65536], got " + std::to_string(s.columns));
+  if (!(s.fov_up_deg > s.fov_down_deg) || s.fov_up_deg > 90 || s.fov_down_deg < -90)
+    r.fail("field of view up " + fmt(s.fov_up_deg) + " deg / down " + fmt(s.fov_down_deg) +
+           " deg: need -90 <= down < up <= 90");
+  check_positive(r, s.min_range_m, "min_range_m");
+  check_positive(r, s.max_range_m, "max_range_m");
+  if (s.max_range_m <= s.min_range_m)
+    r.fail("max_range_m " + fmt(s.max_range_m) + " must exceed min_range_m " + fmt(s.min_range_m));
+  check_positive(r, s.height_m, "height_m");
+  check_positive(r, s.frame_rate_hz, "frame_rate_hz");
+  check_positive(r, s.detection_range_m, "detection_range_m");
+  if (!(s.range_noise_m >= 0) || s.range_noise_m > 1) r.fail("range_noise_m must be in [0, 1], got " + fmt(s.range_noise_m));
+  if (!(s.dropout >= 0 && s.dropout < 1)) r.fail("dropout must be in [0, 1), got " + fmt(s.dropout));
+}
+
+// elevations_deg: a strictly decreasing table of `channels` beams within a few degrees of the field of view, or
+// evenly spaced over it when absent.
+void read_elevations(const SensorReader& r, const YAML::Node& node, SensorModel& s) {
+  if (node["elevations_deg"]) {
+    s.elevations_deg = r.convert<std::vector<double>>(node["elevations_deg"], "elevations_deg");
+    if (static_cast<int>(s.elevations_deg.size()) != s.channels)
+      r.fail("elevations_deg has " + std::to_string(s.elevations_deg.size()) + " entries, channels is " +
+             std::to_string(s.channels));
+    for (std::size_t i = 1; i < s.elevations_deg.size(); ++i)
+      if (!(s.elevations_deg[i] < s.elevations_deg[i - 1]))
+        r.fail("elevations_deg must decrease strictly (ring 0 is the highest beam); entry " + std::to_string(i) +
+               " = " + fmt(s.elevations_deg[i]) + " follows " + fmt(s.elevations_deg[i - 1]));
+    // A measured table may stray from the nominal field of view, but not by more than a few degrees.
+    const double slack = 3.0;
+    if (s.elevations_deg.front() > s.fov_up_deg + slack || s.elevations_deg.back() < s.fov_down_deg - slack)
+      r.fail("elevations_deg spans " + fmt(s.elevations_deg.front()) + " to " + fmt(s.elevations_deg.back()) +
+             " deg, far outside the field of view " + fmt(s.fov_up_deg) + " to " + fmt(s.fov_down_deg));
+  } else {
+    s.elevations_deg.resize(static_cast<std::size_t>(s.channels));
+    const double step = s.channels > 1 ? (s.fov_up_deg - s.fov_down_deg) / (s.channels - 1) : 0.0;
+    for (int i = 0; i < s.channels; ++i) s.elevations_deg[static_cast<std::size_t>(i)] = s.fov_up_deg - i * step;
+  }
+}
+
+void read_intensity(const SensorReader& r, const YAML::Node& node, SensorModel& s) {
+  if (const YAML::Node in = node["intensity"]) {
+    if (!in.IsMap()) r.fail("intensity must be a mapping {scale, incidence_exponent, noise}");
+    for (const auto& kv : in) {
+      const std::string key = kv.first.as<std::string>();
+      const double v = r.convert<double>(kv.second, "intensity." + key);
+      if (key == "scale") s.intensity.scale = v;
+      else if (key == "incidence_exponent") s.intensity.incidence_exponent = v;
+      else if (key == "noise") s.intensity.noise = v;
+      else r.fail("unknown key 'intensity." + key + "' (valid: scale, incidence_exponent, noise)");
+    }
+    check_positive(r, s.intensity.scale, "intensity.scale");
+    if (!(s.intensity.noise >= 0)) r.fail("intensity.noise must be >= 0");
+    if (!(s.intensity.incidence_exponent >= 0)) r.fail("intensity.incidence_exponent must be >= 0");
+  }
+}
+
+void read_self_occlusion(const SensorReader& r, const YAML::Node& node, SensorModel& s) {
+  if (const YAML::Node occ = node["self_occlusion"]) {
+    if (!occ.IsSequence()) r.fail("self_occlusion must be a list");
+    for (const auto& o : occ) {
+      const auto az = r.convert<std::vector<double>>(o["azimuth_deg"], "self_occlusion.azimuth_deg");
+      if (az.size() != 2) r.fail("self_occlusion.azimuth_deg needs [from, to], got " + std::to_string(az.size()) + " values");
+      SelfOcclusion so;
+      so.azimuth_from_deg = az[0];
+      so.azimuth_to_deg = az[1];
+      so.below_deg = r.convert<double>(o["below_deg"], "self_occlusion.below_deg");
+      if (o["above_deg"]) so.above_deg = r.convert<double>(o["above_deg"], "self_occlusion.above_deg");
+      if (!(so.above_deg < so.below_deg))
+        r.fail("self_occlusion above_deg " + fmt(so.above_deg) + " must be below below_deg " + fmt(so.below_deg));
+      for (double a : az)
+        if (!(a > -180.0 - 1e-9 && a <= 180.0)) r.fail("self_occlusion azimuth " + fmt(a) + " is outside (-180, 180]");
+      s.self_occlusion.push_back(so);
+    }
+  }
+}
+
+void check_known_keys(const SensorReader& r, const YAML::Node& node) {
+  static const char* const known[] = {"name", "short", "aliases", "description", "channels", "fov_up_deg",
+                                      "fov_down_deg", "elevations_deg", "columns", "min_range_m", "max_range_m",
+                                      "height_m", "frame_rate_hz", "range_noise_m", "dropout", "detection_range_m",
+                                      "intensity", "self_occlusion"};
+  for (const auto& kv : node) {
+    const std::string key = kv.first.as<std::string>();
+    if (std::find_if(std::begin(known), std::end(known), [&](const char* k) { return key == k; }) == std::end(known))
+      r.fail("unknown key '" + key + "'");
+  }
+}
+
 SensorModel read_sensor(const YAML::Node& node, const std::string& source, std::size_t index) {
   // Subscripting a scalar node throws, so the mapping check comes before the name lookup.
   const bool named = node.IsMap() && node["name"] && node["name"].IsScalar();
@@ -93,83 +184,11 @@ SensorModel read_sensor(const YAML::Node& node, const std::string& source, std::
   s.dropout = r.optional<double>("dropout", 0.0);
   s.detection_range_m = r.optional<double>("detection_range_m", 50.0);
 
-  if (s.channels < 1 || s.channels > 1024) r.fail("channels must be in [1, 1024], got " + std::to_string(s.channels));
-  if (s.columns < 1 || s.columns > 65536) r.fail("columns must be in [1, 65536], got " + std::to_string(s.columns));
-  if (!(s.fov_up_deg > s.fov_down_deg) || s.fov_up_deg > 90 || s.fov_down_deg < -90)
-    r.fail("field of view up " + fmt(s.fov_up_deg) + " deg / down " + fmt(s.fov_down_deg) +
-           " deg: need -90 <= down < up <= 90");
-  check_positive(r, s.min_range_m, "min_range_m");
-  check_positive(r, s.max_range_m, "max_range_m");
-  if (s.max_range_m <= s.min_range_m)
-    r.fail("max_range_m " + fmt(s.max_range_m) + " must exceed min_range_m " + fmt(s.min_range_m));
-  check_positive(r, s.height_m, "height_m");
-  check_positive(r, s.frame_rate_hz, "frame_rate_hz");
-  check_positive(r, s.detection_range_m, "detection_range_m");
-  if (!(s.range_noise_m >= 0) || s.range_noise_m > 1) r.fail("range_noise_m must be in [0, 1], got " + fmt(s.range_noise_m));
-  if (!(s.dropout >= 0 && s.dropout < 1)) r.fail("dropout must be in [0, 1), got " + fmt(s.dropout));
-
-  if (node["elevations_deg"]) {
-    s.elevations_deg = r.convert<std::vector<double>>(node["elevations_deg"], "elevations_deg");
-    if (static_cast<int>(s.elevations_deg.size()) != s.channels)
-      r.fail("elevations_deg has " + std::to_string(s.elevations_deg.size()) + " entries, channels is " +
-             std::to_string(s.channels));
-    for (std::size_t i = 1; i < s.elevations_deg.size(); ++i)
-      if (!(s.elevations_deg[i] < s.elevations_deg[i - 1]))
-        r.fail("elevations_deg must decrease strictly (ring 0 is the highest beam); entry " + std::to_string(i) +
-               " = " + fmt(s.elevations_deg[i]) + " follows " + fmt(s.elevations_deg[i - 1]));
-    // A measured table may stray from the nominal field of view, but not by more than a few degrees.
-    const double slack = 3.0;
-    if (s.elevations_deg.front() > s.fov_up_deg + slack || s.elevations_deg.back() < s.fov_down_deg - slack)
-      r.fail("elevations_deg spans " + fmt(s.elevations_deg.front()) + " to " + fmt(s.elevations_deg.back()) +
-             " deg, far outside the field of view " + fmt(s.fov_up_deg) + " to " + fmt(s.fov_down_deg));
-  } else {
-    s.elevations_deg.resize(static_cast<std::size_t>(s.channels));
-    const double step = s.channels > 1 ? (s.fov_up_deg - s.fov_down_deg) / (s.channels - 1) : 0.0;
-    for (int i = 0; i < s.channels; ++i) s.elevations_deg[static_cast<std::size_t>(i)] = s.fov_up_deg - i * step;
-  }
-
-  if (const YAML::Node in = node["intensity"]) {
-    if (!in.IsMap()) r.fail("intensity must be a mapping {scale, incidence_exponent, noise}");
-    for (const auto& kv : in) {
-      const std::string key = kv.first.as<std::string>();
-      const double v = r.convert<double>(kv.second, "intensity." + key);
-      if (key == "scale") s.intensity.scale = v;
-      else if (key == "incidence_exponent") s.intensity.incidence_exponent = v;
-      else if (key == "noise") s.intensity.noise = v;
-      else r.fail("unknown key 'intensity." + key + "' (valid: scale, incidence_exponent, noise)");
-    }
-    check_positive(r, s.intensity.scale, "intensity.scale");
-    if (!(s.intensity.noise >= 0)) r.fail("intensity.noise must be >= 0");
-    if (!(s.intensity.incidence_exponent >= 0)) r.fail("intensity.incidence_exponent must be >= 0");
-  }
-
-  if (const YAML::Node occ = node["self_occlusion"]) {
-    if (!occ.IsSequence()) r.fail("self_occlusion must be a list");
-    for (const auto& o : occ) {
-      const auto az = r.convert<std::vector<double>>(o["azimuth_deg"], "self_occlusion.azimuth_deg");
-      if (az.size() != 2) r.fail("self_occlusion.azimuth_deg needs [from, to], got " + std::to_string(az.size()) + " values");
-      SelfOcclusion so;
-      so.azimuth_from_deg = az[0];
-      so.azimuth_to_deg = az[1];
-      so.below_deg = r.convert<double>(o["below_deg"], "self_occlusion.below_deg");
-      if (o["above_deg"]) so.above_deg = r.convert<double>(o["above_deg"], "self_occlusion.above_deg");
-      if (!(so.above_deg < so.below_deg))
-        r.fail("self_occlusion above_deg " + fmt(so.above_deg) + " must be below below_deg " + fmt(so.below_deg));
-      for (double a : az)
-        if (!(a > -180.0 - 1e-9 && a <= 180.0)) r.fail("self_occlusion azimuth " + fmt(a) + " is outside (-180, 180]");
-      s.self_occlusion.push_back(so);
-    }
-  }
-
-  static const char* const known[] = {"name", "short", "aliases", "description", "channels", "fov_up_deg",
-                                      "fov_down_deg", "elevations_deg", "columns", "min_range_m", "max_range_m",
-                                      "height_m", "frame_rate_hz", "range_noise_m", "dropout", "detection_range_m",
-                                      "intensity", "self_occlusion"};
-  for (const auto& kv : node) {
-    const std::string key = kv.first.as<std::string>();
-    if (std::find_if(std::begin(known), std::end(known), [&](const char* k) { return key == k; }) == std::end(known))
-      r.fail("unknown key '" + key + "'");
-  }
+  check_scalars(r, s);
+  read_elevations(r, node, s);
+  read_intensity(r, node, s);
+  read_self_occlusion(r, node, s);
+  check_known_keys(r, node);
   return s;
 }
 
