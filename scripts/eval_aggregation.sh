@@ -17,12 +17,11 @@ seed=${SEED:-7100}
 k=${K:-3}
 sensors=${SENSORS:-v64 v32}
 
-for t in psa-synth psa-cluster psa-fitboxes; do
-  [[ -x $bin/$t ]] || { echo "eval_aggregation: $bin/$t not built" >&2; exit 1; }
-done
-command -v jq >/dev/null || { echo "eval_aggregation: needs jq" >&2; exit 1; }
-mkdir -p "$work"
-echo "work folder: $work" >&2
+# The tools this needs, and jq for the tables.
+missing=""
+for t in "$bin/psa-synth" "$bin/psa-cluster" "$bin/psa-fitboxes" jq; do command -v "$t" >/dev/null || missing+=" $t"; done
+[[ -z $missing ]] || { echo "eval_aggregation: not found:$missing (scripts/build.sh; apt-get install jq)" >&2; exit 1; }
+mkdir -p "$work" && echo "work folder: $work" >&2
 
 # fit NAME OUT ARGS...: one psa-fitboxes run on one thread, scored; prints its wall seconds.
 fit() {

@@ -65,11 +65,7 @@ int main(int argc, char** argv) {
     if (min_cluster_size) params.cluster.min_cluster_size = *min_cluster_size;
     if (sensor_height) params.ground.sensor_height = *sensor_height;
     if (stateful) params.stateless_ground = false;
-    preprocess::ClusterBatchOptions options;
-    options.out_dir = out_dir;
-    options.params = params;
-    options.force = force;
-    options.eval = eval;
+    const preprocess::ClusterBatchOptions options{.out_dir = out_dir, .params = params, .force = force, .eval = eval};
     const auto result = preprocess::run_cluster_batch(frames, options, preprocess::batch_options_from_cli("psa-cluster", common, shard_text));
     const auto& report = result.report;
     const auto summary = report.to_json();

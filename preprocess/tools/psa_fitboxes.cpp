@@ -81,11 +81,8 @@ int main(int argc, char** argv) {
 
     // Parameters: preset, config files and --set, then explicit options.
     preprocess::FitboxesOptions options;
-    options.clusters_dir = clusters_dir;
-    options.out_dir = out_dir;
-    options.force = force;
-    options.eval = eval;
-    options.oracle = oracle;
+    options.clusters_dir = clusters_dir, options.out_dir = out_dir;
+    options.force = force, options.eval = eval, options.oracle = oracle;
     preprocess::FrameBoxesParams& params = options.params;
     params.filters = preprocess::cluster_filter_preset(filters);
     params.filter_preset = filters;

@@ -19,15 +19,18 @@ using psa::test::tool;
 
 namespace {
 
+// Two psa-synth sequences of 6 v32 frames, clustered by psa-cluster.
 struct SynthSet {
-  psa::test::TempDir dir;
-  fs::path root = dir / "ds", clusters = dir / "clusters";
   SynthSet() {
-    auto r = run_command(tool("psa-synth") + " -q --out " + root.string() + " --sequences 2 --frames 6 --sensor v32 --seed 11");
-    EXPECT_EQ(r.exit_code, 0) << r.err;
-    r = run_command(tool("psa-cluster") + " -q " + root.string() + " --out " + clusters.string());
-    EXPECT_EQ(r.exit_code, 0) << r.err;
+    for (const std::string& command : {tool("psa-synth") + " -q --out " + root.string() + " --sequences 2 --frames 6 --sensor v32 --seed 11",
+                                       tool("psa-cluster") + " -q " + root.string() + " --out " + clusters.string()}) {
+      const auto r = run_command(command);
+      EXPECT_EQ(r.exit_code, 0) << command << ": " << r.err;
+    }
   }
+  psa::test::TempDir dir;
+  const fs::path root = dir / "ds";
+  const fs::path clusters = dir / "clusters";
   psa::test::CommandResult fit(const std::string& extra, const fs::path& out) const {
     return run_command(tool("psa-fitboxes") + " " + root.string() + " -q --clusters " + clusters.string() + " --out " + out.string() + " " + extra);
   }

@@ -2,7 +2,8 @@
 // forward (no gradient), psa-detect's prediction (forward, heat-map decoding, NMS, label_2 objects), a detection
 // training step (forward, focal + L1 loss, backward, AdamW) and a segmentation fine-tuning step (forward, CE,
 // backward, SGD), per frame, median over repeats.
-//   bench_detect [--dataset KITTI/training] [--backbone cpu] [--bev-channels 64] [--repeats 5] [--threads 1]
+//   bench_detect [--dataset KITTI/training] [--backbone cpu] [--bev-channels 64] [--head-channels 64] [--regression-radius 1]
+//                [--repeats 5] [--threads 1]
 #include <ATen/ATen.h>
 #include <torch/optim/adamw.h>
 #include <torch/optim/sgd.h>
@@ -45,12 +46,15 @@ double median_ms(int repeats, const std::function<void()>& body) {
 int main(int argc, char** argv) {
   CLI::App app{"Detection vs segmentation speed on one backbone (docs/detection.md)", "bench_detect"};
   std::string dataset = "../shared/data/real/kitti_object/training", backbone = "cpu";
-  int repeats = 5, threads = 1, bev_channels = det::DetectionModelConfig{}.bev_channels;
+  int repeats = 5, threads = 1, bev_channels = det::DetectionModelConfig{}.bev_channels, head_channels = det::DetectionModelConfig{}.head_channels;
+  int regression_radius = det::CenterTargetParams{}.regression_radius;
   app.add_option("--dataset", dataset, "KITTI-layout split (velodyne, label_2, calib)");
   app.add_option("--backbone", backbone, "MinkUNet variant");
   app.add_option("--repeats", repeats, "timed repeats per measurement");
   app.add_option("--threads", threads, "compute threads");
   app.add_option("--bev-channels", bev_channels, "width of the BEV trunk (model.bev_channels)");
+  app.add_option("--head-channels", head_channels, "hidden 3x3 layer before each head (model.head_channels; 0 = none)");
+  app.add_option("--regression-radius", regression_radius, "cells around each centre with regression targets (data.regression_radius)");
   CLI11_PARSE(app, argc, argv);
   try {
     if (!fs::exists(dataset)) {
@@ -62,6 +66,8 @@ int main(int argc, char** argv) {
     det::DetectConfig cfg;
     cfg.model.backbone = psa::trainer::minkunet_variant(backbone);
     cfg.model.bev_channels = bev_channels;
+    cfg.model.head_channels = head_channels;
+    cfg.sample.targets.regression_radius = regression_radius;
     cfg.resolve();
     const auto frames = det::discover_detection_frames(dataset, "", /*need_labels=*/true);
     const det::DetectionFrame& f = frames.front();
@@ -90,7 +96,8 @@ int main(int argc, char** argv) {
       adam.zero_grad();
       const det::DetectionOutput out = model->forward(batch);
       const at::Tensor loss = det::center_focal_loss(out.logits, heat) +
-                              0.25 * det::center_regression_loss(out.regression[0], sample.targets.index, sample.targets.regression);
+                              0.25 * det::center_regression_loss_sum(out.regression[0], sample.targets.index, sample.targets.regression, sample.targets.weight) /
+                                  static_cast<double>(std::max<std::int64_t>(sample.targets.objects, 1));
       loss.backward();
       adam.step();
     });
@@ -103,8 +110,9 @@ int main(int argc, char** argv) {
       loss.backward();
       sgd.step();
     });
-    std::printf("bench_detect: frame %s, %lld points in range, %lld voxels, backbone %s, BEV trunk %d channels, %d thread(s), median of %d\n", f.ref.id.c_str(),
-                static_cast<long long>(sample.points.size()), static_cast<long long>(sample.voxels.voxels()), backbone.c_str(), bev_channels, threads, repeats);
+    std::printf("bench_detect: frame %s, %lld points in range, %lld voxels, backbone %s, BEV trunk %d channels, head layers %d channels, regression radius %d, %d thread(s), median of %d\n",
+                f.ref.id.c_str(), static_cast<long long>(sample.points.size()), static_cast<long long>(sample.voxels.voxels()), backbone.c_str(), bev_channels,
+                head_channels, regression_radius, threads, repeats);
     std::printf("%-44s %10s %8s\n", "measurement", "ms/frame", "ratio");
     std::printf("%-44s %10.1f %8.2f\n", "backbone forward (no grad)", backbone_ms, 1.0);
     std::printf("%-44s %10.1f %8.2f\n", "detection predict (forward+decode+NMS)", predict_ms, predict_ms / backbone_ms);

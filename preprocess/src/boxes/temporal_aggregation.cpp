@@ -33,13 +33,19 @@ void AggregationParams::validate() const {
 config::Params bind_params(AggregationParams& p) {
   config::Params c;
   c.add("window", &p.window, "frames apart whose clusters are compared (--aggregate K; 0 = off)");
-  c.add("link_voxel", &p.link_voxel, "world voxel of the overlap test, m (0.25)");
-  c.add("min_overlap", &p.min_overlap, "shared voxels over the larger cluster's voxels needed for a link (0.3)");
-  c.add("max_runner_up", &p.max_runner_up, "rivals' overlap must stay below this share of the link's own (0.5)");
-  c.add("max_drift_per_frame", &p.max_drift_per_frame, "centroid motion per frame always allowed between linked clusters, m (0.05)");
-  c.add("max_drift_share", &p.max_drift_share, "or this share of the larger cluster's bird's-eye diagonal per frame (0.03)");
+  struct Length {
+    const char* key;
+    double* value;
+    const char* help;
+  };
+  for (const Length& k : {Length{"link_voxel", &p.link_voxel, "world voxel of the overlap test, m (0.25)"},
+                          Length{"min_overlap", &p.min_overlap, "shared voxels over the larger cluster's voxels needed for a link (0.3)"},
+                          Length{"max_runner_up", &p.max_runner_up, "rivals' overlap must stay below this share of the link's own (0.5)"},
+                          Length{"max_drift_per_frame", &p.max_drift_per_frame, "centroid motion per frame always allowed between linked clusters, m (0.05)"},
+                          Length{"max_drift_share", &p.max_drift_share, "or this share of the larger cluster's bird's-eye diagonal per frame (0.03)"},
+                          Length{"union_voxel", &p.union_voxel, "the union keeps the lowest and highest point per bird's-eye cell of this size, m (0.05)"}})
+    c.add(k.key, k.value, k.help);
   c.add("min_support", &p.min_support, "frames of the track a union point's voxel must have points of (2)");
-  c.add("union_voxel", &p.union_voxel, "the union keeps the lowest and highest point per bird's-eye cell of this size, m (0.05)");
   c.add("chunk_frames", &p.chunk_frames, "frames of a sequence processed together; tracks stay within a chunk (100)");
   return c;
 }

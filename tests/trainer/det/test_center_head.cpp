@@ -18,6 +18,16 @@ Box3D box(double x, double y, double z, double l, double w, double h, double yaw
   return b;
 }
 
+// 20 x 20 m at 0.5 m: 40 x 40 cells.
+BevGrid small_grid() {
+  BevGrid g;
+  g.x_max = 20;
+  g.y_min = -10;
+  g.y_max = 10;
+  g.cell = 0.5;
+  return g;
+}
+
 TEST(CenterHead, GridAndRadius) {
   const BevGrid g;
   EXPECT_EQ(g.rows(), 176);
@@ -36,11 +46,7 @@ TEST(CenterHead, GridAndRadius) {
 }
 
 TEST(CenterHead, TargetsPeakAtTheCentres) {
-  BevGrid g;
-  g.x_max = 20;
-  g.y_min = -10;
-  g.y_max = 10;
-  g.cell = 0.5;  // 40 x 40 cells
+  const BevGrid g = small_grid();
   const std::vector<GtObject> objects = {{box(5.3, 2.1, -0.9, 4.0, 1.8, 1.5, 0.4), 0}, {box(12.0, -4.6, -1.0, 0.8, 0.6, 1.7, -2.0), 1},
                                          {box(30.0, 0.0, -1.0, 4.0, 1.8, 1.5, 0.0), 0},  // outside the grid
                                          {box(8.0, 0.0, -1.0, 4.0, 1.8, 1.5, 0.0), 5}};  // class out of range
@@ -97,11 +103,7 @@ TEST(CenterHead, LossesAgainstHandValues) {
 // regression_radius r: every cell within Chebyshev distance r of a centre learns the box, with its own offset, and
 // weights that follow the heat map's Gaussian and sum to 1 per object; cells off the grid are left out.
 TEST(CenterHead, RegressionAroundTheCentres) {
-  BevGrid g;
-  g.x_max = 20;
-  g.y_min = -10;
-  g.y_max = 10;
-  g.cell = 0.5;  // 40 x 40 cells
+  const BevGrid g = small_grid();
   CenterTargetParams params;
   params.regression_radius = 1;
   const std::vector<GtObject> objects = {{box(5.3, 2.1, -0.9, 4.0, 1.8, 1.5, 0.4), 0}, {box(0.2, -4.6, -1.0, 0.8, 0.6, 1.7, -2.0), 1}};
