@@ -133,6 +133,43 @@ TEST(DetectionModel, SeparateHeadLayers) {
   EXPECT_THROW(DetectionModel{c}, UsageError);
 }
 
+// Prediction evaluates the regression head only at the decoded peaks: regression_at equals the dense head's values
+// at those cells (with and without the hidden layer, at the map's borders too), and decoding through it finds the
+// same boxes.
+TEST(DetectionModel, RegressionAtTheCellsEqualsTheDenseHead) {
+  std::vector<GtObject> truth;
+  const PointCloud cloud = scene(truth);
+  const Voxelization v = voxelize(cloud, {});
+  const VoxelBatch batch = make_voxel_batch({&v}, at::TensorOptions().dtype(at::kFloat));
+  for (const int hidden : {0, 8}) {
+    at::manual_seed(5);
+    DetectionModelConfig c = small_config();
+    c.head_channels = hidden;
+    DetectionModel model(c);
+    // Non-trivial batch-norm statistics: a few training-mode passes.
+    for (int k = 0; k < 3; ++k) (void)model->forward(batch);
+    model->eval();
+    const DetectionOutput dense = model->forward(batch);
+    const DetectionFeatures features = model->forward_features(batch);
+    EXPECT_TRUE(at::equal(features.logits, dense.logits));
+    const std::int64_t cols = c.grid.cols(), cells_total = c.grid.rows() * cols;
+    const at::Tensor cells = at::tensor({std::int64_t{0}, cols - 1, 5 * cols + 7, cells_total - cols, cells_total - 1, 20 * cols + 20}, at::kLong);
+    const at::Tensor rows = model->regression_at(features.trunk[0], cells);
+    const at::Tensor expected = dense.regression[0].reshape({kCenterRegression, -1}).index_select(1, cells).t();
+    EXPECT_LT((rows - expected).abs().max().item<double>(), 1e-5) << "head_channels " << hidden;
+    const auto a = decode_centers(dense.logits[0], dense.regression[0], c.grid, 20, 0.0);
+    const auto b = decode_centers(features.logits[0], [&](const at::Tensor& k) { return model->regression_at(features.trunk[0], k); }, c.grid, 20, 0.0);
+    ASSERT_EQ(a.size(), b.size());
+    for (std::size_t k = 0; k < a.size(); ++k) {
+      EXPECT_NEAR(a[k].box.cx, b[k].box.cx, 1e-5);
+      EXPECT_NEAR(a[k].box.l, b[k].box.l, 1e-5);
+      EXPECT_EQ(a[k].cls, b[k].cls);
+    }
+    model->train();
+    EXPECT_THROW(model->regression_at(features.trunk[0], cells), Error);
+  }
+}
+
 // With bev_geometry the heads see three more channels after the backbone's: each cell's highest z, minus its lowest
 // z, and its occupancy. A 1 x 1 regression head that copies those channels reads them back exactly.
 TEST(DetectionModel, GeometryChannelsCarryEachCellsHeights) {

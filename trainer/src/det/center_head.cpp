@@ -158,6 +158,17 @@ std::vector<Detection> decode_centers(const at::Tensor& logits, const at::Tensor
       regression.size(2) != logits.size(2))
     throw Error("center decoding needs regression [" + std::to_string(kCenterRegression) + ", H, W] matching the logits, got " +
                 (regression.defined() ? c10::str(regression.sizes()) : std::string("undefined")));
+  const at::Tensor flat_regression = regression.detach().reshape({kCenterRegression, -1});
+  return decode_centers(
+      logits, [&](const at::Tensor& cells) { return flat_regression.index_select(1, cells.to(flat_regression.device())).t(); }, grid, top_k, min_score);
+}
+
+std::vector<Detection> decode_centers(const at::Tensor& logits, const std::function<at::Tensor(const at::Tensor&)>& regression_at, const BevGrid& grid,
+                                      int top_k, double min_score) {
+  grid.validate();
+  if (!logits.defined() || logits.dim() != 3 || logits.size(1) != grid.rows() || logits.size(2) != grid.cols())
+    throw Error("center decoding needs logits [C, " + std::to_string(grid.rows()) + ", " + std::to_string(grid.cols()) + "], got " +
+                (logits.defined() ? c10::str(logits.sizes()) : std::string("undefined")));
   if (top_k < 1) throw UsageError("center decoding top_k must be >= 1, got " + std::to_string(top_k));
   at::NoGradGuard no_grad;
   const at::Tensor score = at::sigmoid(logits.detach());
@@ -168,7 +179,11 @@ std::vector<Detection> decode_centers(const at::Tensor& logits, const at::Tensor
   const auto [values, flat] = at::topk(peaks.reshape({-1}), k);
   const std::int64_t plane = logits.size(1) * logits.size(2), cols = logits.size(2);
   const at::Tensor cell = flat.remainder(plane);
-  const at::Tensor reg = regression.detach().reshape({kCenterRegression, -1}).index_select(1, cell).t().to(at::kDouble).cpu().contiguous();
+  const at::Tensor rows = regression_at(cell);
+  if (!rows.defined() || rows.dim() != 2 || rows.size(0) != k || rows.size(1) != kCenterRegression)
+    throw Error("center decoding: the regression for " + std::to_string(k) + " peaks must be [" + std::to_string(k) + ", " +
+                std::to_string(kCenterRegression) + "], got " + (rows.defined() ? c10::str(rows.sizes()) : std::string("undefined")));
+  const at::Tensor reg = rows.detach().to(at::kDouble).cpu().contiguous();
   const at::Tensor host_values = values.to(at::kDouble).cpu().contiguous();
   const at::Tensor host_flat = flat.cpu().contiguous();
   const double* v = host_values.data_ptr<double>();

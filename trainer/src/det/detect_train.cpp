@@ -425,8 +425,11 @@ std::vector<data::KittiObject> predict_objects(DetectionModelImpl& model, const 
   model.eval();
   const VoxelBatch batch = make_voxel_batch({&sample.voxels}, at::TensorOptions().dtype(at::kFloat).device(device));
   if (batch.tensor.rows() == 0) return {};
-  const DetectionOutput out = model.forward(batch);
-  const std::vector<Detection> found = decode_centers(out.logits[0], out.regression[0], model.config().grid, params.top_k, params.min_score);
+  // The heat maps over the whole map, the regression only at the peaks decoding keeps.
+  const DetectionFeatures features = model.forward_features(batch);
+  const at::Tensor trunk = features.trunk[0];
+  const std::vector<Detection> found = decode_centers(
+      features.logits[0], [&](const at::Tensor& cells) { return model.regression_at(trunk, cells); }, model.config().grid, params.top_k, params.min_score);
   std::vector<data::KittiObject> objects;
   for (int c = 0; c < model.config().num_classes(); ++c) {
     std::vector<Box3D> boxes;

@@ -3,6 +3,8 @@
 #include <ATen/ATen.h>
 #include <torch/nn/init.h>
 #include <torch/nn/modules/activation.h>
+#include <torch/nn/modules/batchnorm.h>
+#include <torch/nn/modules/conv.h>
 
 #include <c10/util/Exception.h>
 
@@ -103,7 +105,7 @@ DetectionModelImpl::DetectionModelImpl(DetectionModelConfig config) : config_(st
   heatmap_->bias.fill_(-std::log((1.0 - config_.heatmap_prior) / config_.heatmap_prior));
 }
 
-DetectionOutput DetectionModelImpl::forward(const VoxelBatch& batch) {
+DetectionFeatures DetectionModelImpl::forward_features(const VoxelBatch& batch) {
   const at::Tensor voxel_features = backbone_->forward(batch.tensor).features();
   const at::Tensor& input = batch.tensor.features();
   const std::int64_t frames = static_cast<std::int64_t>(batch.row_offsets.size()) - 1;
@@ -122,8 +124,40 @@ DetectionOutput DetectionModelImpl::forward(const VoxelBatch& batch) {
   const at::Tensor bev = scatter_to_bev(per_voxel, input.slice(1, 0, 2), frame_tensor, frames, config_.grid);
   const at::Tensor trunk = trunk_->is_empty() ? bev : trunk_->forward(bev);
   const at::Tensor heat_in = heatmap_hidden_->is_empty() ? trunk : heatmap_hidden_->forward(trunk);
-  const at::Tensor regression_in = regression_hidden_->is_empty() ? trunk : regression_hidden_->forward(trunk);
-  return {heatmap_->forward(heat_in), regression_->forward(regression_in)};
+  return {heatmap_->forward(heat_in), trunk};
+}
+
+DetectionOutput DetectionModelImpl::forward(const VoxelBatch& batch) {
+  const DetectionFeatures f = forward_features(batch);
+  const at::Tensor regression_in = regression_hidden_->is_empty() ? f.trunk : regression_hidden_->forward(f.trunk);
+  return {f.logits, regression_->forward(regression_in)};
+}
+
+at::Tensor DetectionModelImpl::regression_at(const at::Tensor& trunk, const at::Tensor& cells) const {
+  if (is_training()) throw Error("detection regression_at needs eval mode (batch norm from running statistics)");
+  if (!trunk.defined() || trunk.dim() != 3 || !cells.defined() || cells.dim() != 1)
+    throw Error("detection regression_at needs trunk [C, rows, cols] and cells [K]");
+  const std::int64_t channels = trunk.size(0), rows = trunk.size(1), cols = trunk.size(2), k = cells.size(0);
+  const at::Tensor index = cells.to(trunk.device(), at::kLong);
+  const at::Tensor out_weight = regression_->weight.reshape({kCenterRegression, -1});
+  if (regression_hidden_->is_empty()) {
+    const at::Tensor features = trunk.reshape({channels, -1}).index_select(1, index).t();  // [K, C]
+    return at::linear(features, out_weight, regression_->bias);
+  }
+  // The 3 x 3 neighbourhoods of the cells, zero-padded like the convolution: [K, C * 9] in the weight's order.
+  const at::Tensor padded = at::constant_pad_nd(trunk, {1, 1, 1, 1}).reshape({channels, -1});
+  const at::Tensor row = index.div(cols, "floor"), col = index.remainder(cols);
+  std::vector<at::Tensor> taps;
+  for (int dr = 0; dr < 3; ++dr)
+    for (int dc = 0; dc < 3; ++dc) taps.push_back((row + dr) * (cols + 2) + (col + dc));
+  const at::Tensor neighbourhood = at::stack(taps, 1).reshape({-1});                                          // [K * 9]
+  const at::Tensor patches = padded.index_select(1, neighbourhood).reshape({channels, k, 9}).permute({1, 0, 2}).reshape({k, -1});
+  const auto& conv = regression_hidden_->ptr(0)->as<torch::nn::Conv2dImpl>();
+  const auto& bn = regression_hidden_->ptr(1)->as<torch::nn::BatchNorm2dImpl>();
+  at::Tensor hidden = at::linear(patches, conv->weight.reshape({conv->weight.size(0), -1}));
+  hidden = (hidden - bn->running_mean) / at::sqrt(bn->running_var + bn->options.eps()) * bn->weight + bn->bias;
+  (void)rows;
+  return at::linear(at::relu(hidden), out_weight, regression_->bias);
 }
 
 std::vector<at::Tensor> DetectionModelImpl::head_parameters() const {

@@ -8,6 +8,7 @@
 #include <ATen/core/Tensor.h>
 
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include "psa/common/box3d.hpp"
@@ -89,5 +90,9 @@ struct Detection {
 // those above `min_score`. Sorted by score, highest first.
 std::vector<Detection> decode_centers(const at::Tensor& logits, const at::Tensor& regression, const BevGrid& grid, int top_k = 100,
                                       double min_score = 0.1);
+// The same with the regression computed only where it is needed: `regression_at(cells)` gets the flat cells
+// (row * cols + col, [K] int64) of the top-k peaks and returns their rows [K, kCenterRegression].
+std::vector<Detection> decode_centers(const at::Tensor& logits, const std::function<at::Tensor(const at::Tensor&)>& regression_at,
+                                      const BevGrid& grid, int top_k = 100, double min_score = 0.1);
 
 }  // namespace psa::trainer::det

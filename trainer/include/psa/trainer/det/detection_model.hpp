@@ -48,11 +48,23 @@ struct DetectionOutput {
   at::Tensor regression;  // [frames, kCenterRegression, rows, cols]
 };
 
+// The heat maps and the trunk's BEV features the regression head reads; prediction evaluates the regression only
+// at the decoded peaks (regression_at) instead of over the whole map.
+struct DetectionFeatures {
+  at::Tensor logits;  // [frames, classes, rows, cols]
+  at::Tensor trunk;   // [frames, channels, rows, cols]
+};
+
 class DetectionModelImpl : public torch::nn::Module {
  public:
   explicit DetectionModelImpl(DetectionModelConfig config = {});
   // `batch` from make_voxel_batch: its features' first two columns are each voxel's metric x, y.
   DetectionOutput forward(const VoxelBatch& batch);
+  DetectionFeatures forward_features(const VoxelBatch& batch);
+  // The regression head at flat cells (row * cols + col, [K] int64) of one frame's trunk features [C, rows, cols]:
+  // [K, kCenterRegression], equal to forward()'s regression at those cells up to float rounding. Eval mode only
+  // (batch norm from its running statistics); psa::Error otherwise.
+  at::Tensor regression_at(const at::Tensor& trunk, const at::Tensor& cells) const;
   MinkUNet& backbone() { return backbone_; }
   // The parameters of the BEV trunk and heads (everything but the backbone): the warm-up phase trains these only.
   std::vector<at::Tensor> head_parameters() const;
