@@ -91,8 +91,9 @@ at::Tensor LinearProbe::predict(const at::Tensor& features) const {
   return logits(features).argmax(1);
 }
 
-LinearProbe train_linear_probe(const at::Tensor& features, const at::Tensor& labels, int num_classes, int ignore_index,
-                               const LinearProbeParams& params, LinearProbeReport* report) {
+namespace {
+
+void check_probe_inputs(const at::Tensor& features, const at::Tensor& labels, int num_classes, const LinearProbeParams& params) {
   params.validate();
   if (num_classes < 2) throw UsageError("the probe needs >= 2 classes (incl. ignore), got " + std::to_string(num_classes));
   if (features.dim() != 2) throw UsageError("probe features must be [rows, channels], got " + std::to_string(features.dim()) + " dimensions");
@@ -101,6 +102,22 @@ LinearProbe train_linear_probe(const at::Tensor& features, const at::Tensor& lab
                      std::to_string(features.size(0)) + " rows");
   if (features.size(0) > 0 && !at::isfinite(features).all().item<bool>())
     throw UsageError("probe features hold NaN or Inf values");
+}
+
+// 1 / sqrt(class frequency), scaled to average 1 over the present classes; none without class_balanced.
+c10::optional<at::Tensor> probe_class_weights(const at::Tensor& y, int num_classes, const LinearProbeParams& params, const c10::Device& device) {
+  if (!params.class_balanced) return c10::nullopt;
+  const at::Tensor counts = at::bincount(y, {}, num_classes).to(at::kFloat);
+  at::Tensor w = at::where(counts > 0, counts.rsqrt(), at::zeros_like(counts));
+  w = w * (static_cast<double>((counts > 0).sum().item<std::int64_t>()) / w.sum().item<double>());
+  return w.to(device);
+}
+
+}  // namespace
+
+LinearProbe train_linear_probe(const at::Tensor& features, const at::Tensor& labels, int num_classes, int ignore_index,
+                               const LinearProbeParams& params, LinearProbeReport* report) {
+  check_probe_inputs(features, labels, num_classes, params);
   const auto start = std::chrono::steady_clock::now();
   at::Tensor y = labels.to(at::kLong);
   if (y.numel() > 0 && (y.min().item<std::int64_t>() < 0 || y.max().item<std::int64_t>() >= num_classes))
@@ -120,13 +137,7 @@ LinearProbe train_linear_probe(const at::Tensor& features, const at::Tensor& lab
   probe.inv_std = at::where(stddev > 1e-12, stddev.reciprocal(), at::ones_like(stddev));
   x = (x - probe.mean) * probe.inv_std;
 
-  c10::optional<at::Tensor> class_weight;
-  if (params.class_balanced) {
-    const at::Tensor counts = at::bincount(y, {}, num_classes).to(at::kFloat);
-    at::Tensor w = at::where(counts > 0, counts.rsqrt(), at::zeros_like(counts));
-    w = w * (static_cast<double>((counts > 0).sum().item<std::int64_t>()) / w.sum().item<double>());
-    class_weight = w.to(x.device());
-  }
+  const c10::optional<at::Tensor> class_weight = probe_class_weights(y, num_classes, params, x.device());
 
   // Zero start: the problem is convex, so the optimum does not depend on the start, and the result only on the
   // seed's batch order.
