@@ -41,7 +41,8 @@ struct SynthSet {
 TEST(PsaFitboxesAggregate, OneWorldBoxPerObjectResumeShardsAndJobs) {
   SynthSet s;
   const fs::path out = s.dir / "agg";
-  auto r = s.fit("--aggregate 3 -j 1", out);
+  // Static objects only here (a moving object's box follows it from scan to scan).
+  auto r = s.fit("--aggregate 3 -j 1 --set aggregate.moving=false", out);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const auto frames = psa::data::discover_frames(s.root);
   const auto poses = psa::data::frame_poses(frames, true);
@@ -78,15 +79,21 @@ TEST(PsaFitboxesAggregate, OneWorldBoxPerObjectResumeShardsAndJobs) {
   }
   const auto first = psa::test::read_tree(out);
   // Resume: nothing to redo, nothing rewritten.
-  r = s.fit("--aggregate 3 -j 1 --summary " + (s.dir / "again.json").string(), out);
+  r = s.fit("--aggregate 3 -j 1 --set aggregate.moving=false --summary " + (s.dir / "again.json").string(), out);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(psa::test::read_bytes(s.dir / "again.json").find("\"skipped\": 12"), std::string::npos) << psa::test::read_bytes(s.dir / "again.json");
   EXPECT_EQ(psa::test::read_tree(out), first);
   // Two workers, and two shards (whole sequences each), give the same bytes.
-  ASSERT_EQ(s.fit("--aggregate 3 -j 2", s.dir / "jobs2").exit_code, 0);
+  ASSERT_EQ(s.fit("--aggregate 3 -j 2 --set aggregate.moving=false", s.dir / "jobs2").exit_code, 0);
   EXPECT_EQ(psa::test::read_tree(s.dir / "jobs2"), first);
-  for (const char* shard : {"0/2", "1/2"}) ASSERT_EQ(s.fit("--aggregate 3 --shard " + std::string(shard), s.dir / "shards").exit_code, 0);
+  for (const char* shard : {"0/2", "1/2"})
+    ASSERT_EQ(s.fit("--aggregate 3 --set aggregate.moving=false --shard " + std::string(shard), s.dir / "shards").exit_code, 0);
   EXPECT_EQ(psa::test::read_tree(s.dir / "shards"), first);
+  // With moving objects too (the default): the same bytes for any worker count.
+  ASSERT_EQ(s.fit("--aggregate 3 -j 1", s.dir / "moving1").exit_code, 0);
+  ASSERT_EQ(s.fit("--aggregate 3 -j 2", s.dir / "moving2").exit_code, 0);
+  EXPECT_EQ(psa::test::read_tree(s.dir / "moving1"), psa::test::read_tree(s.dir / "moving2"));
+  EXPECT_NE(psa::test::read_tree(s.dir / "moving1"), first);
   // Without --aggregate the boxes differ (and are not taken as up to date).
   ASSERT_EQ(s.fit("", out).exit_code, 0);
   EXPECT_NE(psa::test::read_tree(out), first);

@@ -131,7 +131,9 @@ TEST(TemporalAggregation, MoveBoxRoundTripsAndKeepsTheWorldBox) {
 TEST(TemporalAggregation, TheParkedCarFormsOneTrackAndTheWalkerNone) {
   std::vector<Scan> scans;
   for (int f = 0; f < kFrames; ++f) scans.push_back(make_scan(f));
-  const auto tracks = link_object_tracks(sequence_of(scans), window3());
+  AggregationParams static_only = window3();
+  static_only.moving = false;  // the walker would form a moving track (MovingObjectsAlignedByTheirCentroids)
+  const auto tracks = link_object_tracks(sequence_of(scans), static_only);
   for (const auto& t : tracks) {
     std::printf("track:");
     for (const auto& m : t.members) std::printf(" %u/%d", m.frame, m.cluster);
@@ -141,14 +143,14 @@ TEST(TemporalAggregation, TheParkedCarFormsOneTrackAndTheWalkerNone) {
   ASSERT_EQ(tracks[0].members.size(), static_cast<std::size_t>(kFrames));
   for (std::uint32_t f = 0; f < kFrames; ++f) EXPECT_EQ(tracks[0].members[f], (ClusterRef{f, 0}));
   // With the default drift cap the walker is refused as well.
-  AggregationParams capped = window3();
+  AggregationParams capped = static_only;
   capped.max_drift_per_frame = AggregationParams{}.max_drift_per_frame;
   for (const auto& t : link_object_tracks(sequence_of(scans), capped))
     for (const auto& m : t.members) EXPECT_EQ(m.cluster, 0);
   // Without aggregation, nothing is linked.
   EXPECT_TRUE(link_object_tracks(sequence_of(scans), AggregationParams{}).empty());
   // Frames more than `window` apart are not compared: with window 1 the track still forms through its neighbours.
-  AggregationParams one = window3();
+  AggregationParams one = static_only;
   one.window = 1;
   EXPECT_EQ(link_object_tracks(sequence_of(scans), one).at(0).members.size(), static_cast<std::size_t>(kFrames));
 }
@@ -166,7 +168,7 @@ TEST(TemporalAggregation, TheAggregatedBoxIsOneWorldBoxCloserToTheCar) {
   for (std::size_t f = 0; f < kFrames; ++f) {
     const cache::BoxRecord& car = result.frames[f].records.at(0);
     EXPECT_EQ(car.aggregated_frames, static_cast<std::uint32_t>(kFrames));
-    EXPECT_EQ(result.frames[f].records.at(1).aggregated_frames, 0u);  // the walker keeps its own box
+    EXPECT_EQ(result.frames[f].records.at(1).aggregated_frames, static_cast<std::uint32_t>(kFrames));  // the walker's moving track
     world.push_back(move_box(car.box, sensor_pose(static_cast<int>(f)), Eigen::Isometry3d::Identity()));
     const FrameBoxes single = boxer.run(scans[f].cloud, scans[f].labels);
     single_iou.push_back(bev_iou(move_box(single.records.at(0).box, sensor_pose(static_cast<int>(f)), Eigen::Isometry3d::Identity()), truth));
@@ -187,8 +189,33 @@ TEST(TemporalAggregation, TheAggregatedBoxIsOneWorldBoxCloserToTheCar) {
               single_iou.front(), single_iou.back());
   EXPECT_GT(aggregated, 0.9);
   EXPECT_GT(aggregated, median_single + 0.1);
-  EXPECT_EQ(result.stats.tracks.size(), 1u);
-  EXPECT_EQ(result.stats.written, 1u);
+  EXPECT_EQ(result.stats.tracks.size(), 2u);  // the car's and the walker's
+  EXPECT_EQ(result.stats.written, 2u);
+}
+
+// aggregate.moving: the walker's scans form a moving track, aligned by their centroids; its box follows the walker
+// (at each scan's own position) and keeps the walker's size, while the parked car stays a static track.
+TEST(TemporalAggregation, MovingObjectsAlignedByTheirCentroids) {
+  std::vector<Scan> scans;
+  for (int f = 0; f < kFrames; ++f) scans.push_back(make_scan(f));
+  AggregationParams p = window3();
+  p.moving = true;
+  const auto tracks = link_object_tracks(sequence_of(scans), p);
+  ASSERT_EQ(tracks.size(), 2u);
+  EXPECT_FALSE(tracks[0].moving);
+  EXPECT_TRUE(tracks[1].moving);
+  EXPECT_EQ(tracks[1].members.size(), static_cast<std::size_t>(kFrames));
+  FrameBoxer boxer(permissive_filters());
+  const auto sequence = sequence_of(scans);
+  const AggregatedBoxes result = aggregate_boxes(sequence, boxer, p);
+  for (int f = 0; f < kFrames; ++f) {
+    const cache::BoxRecord& walker = result.frames[static_cast<std::size_t>(f)].records.at(1);
+    EXPECT_EQ(walker.aggregated_frames, static_cast<std::uint32_t>(kFrames));
+    const Box3D w = move_box(walker.box, sensor_pose(f), Eigen::Isometry3d::Identity());
+    EXPECT_NEAR(w.cx, 4.0 + 0.5 * f, 0.05) << f;  // where the walker is in this scan
+    EXPECT_NEAR(w.cy, -4.0, 0.05);
+    EXPECT_LT(std::max(w.l, w.w), 0.7);  // not smeared along its path
+  }
 }
 
 TEST(TemporalAggregation, ANeighbourMergedInOneScanIsVotedOut) {
@@ -217,9 +244,9 @@ TEST(TemporalAggregation, AUnionTheFiltersRejectLeavesTheMembersTheirOwnBoxes) {
   FrameBoxer boxer(capped);
   const auto sequence = sequence_of(scans);
   const AggregatedBoxes result = aggregate_boxes(sequence, boxer, window3());
-  EXPECT_EQ(result.stats.tracks.size(), 1u);
-  EXPECT_EQ(result.stats.refused, 1u);
-  EXPECT_EQ(result.stats.written, 0u);
+  EXPECT_EQ(result.stats.tracks.size(), 2u);
+  EXPECT_EQ(result.stats.refused, 1u);  // the car
+  EXPECT_EQ(result.stats.written, 1u);  // the walker (0.5 m^3)
   for (std::size_t f = 0; f < kFrames; ++f) {
     const FrameBoxes single = boxer.run(scans[f].cloud, scans[f].labels);
     EXPECT_EQ(result.frames[f].records.at(0).aggregated_frames, 0u);

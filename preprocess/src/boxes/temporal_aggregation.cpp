@@ -23,6 +23,7 @@ void AggregationParams::validate() const {
   positive(link_voxel, "link_voxel");
   positive(union_voxel, "union_voxel");
   positive(max_drift_per_frame, "max_drift_per_frame");
+  positive(max_moving_drift_per_frame, "max_moving_drift");
   if (!(max_drift_share >= 0) || !std::isfinite(max_drift_share)) throw UsageError("aggregate.max_drift_share must be >= 0, got " + std::to_string(max_drift_share));
   if (!(min_overlap > 0 && min_overlap <= 1)) throw UsageError("aggregate.min_overlap must lie in (0, 1], got " + std::to_string(min_overlap));
   if (!(max_runner_up > 0 && max_runner_up <= 1)) throw UsageError("aggregate.max_runner_up must lie in (0, 1], got " + std::to_string(max_runner_up));
@@ -45,6 +46,8 @@ config::Params bind_params(AggregationParams& p) {
                           Length{"max_drift_share", &p.max_drift_share, "or this share of the larger cluster's bird's-eye diagonal per frame (0.03)"},
                           Length{"union_voxel", &p.union_voxel, "the union keeps the lowest and highest point per bird's-eye cell of this size, m (0.05)"}})
     c.add(k.key, k.value, k.help);
+  c.add("moving", &p.moving, "also aggregate moving objects, aligned by their centroids (true)");
+  c.add("max_moving_drift", &p.max_moving_drift_per_frame, "a moving object's centroid moves at most this much per frame, m (2)");
   c.add("min_support", &p.min_support, "frames of the track a union point's voxel must have points of (2)");
   c.add("chunk_frames", &p.chunk_frames, "frames of a sequence processed together; tracks stay within a chunk (100)");
   return c;
@@ -134,7 +137,8 @@ FrameFootprints footprints_of(const ScanClusters& f, double voxel) {
 
 struct Link {
   ClusterRef a, b;  // a in the earlier frame
-  double overlap = 0;
+  double overlap = 0;  // for a moving link: the overlap once b is shifted back by the drift
+  bool moving = false;
 };
 
 // Overlap of every cluster of frame `fa` with the clusters of `fb` it shares voxels with: shared / the larger one's
@@ -188,18 +192,23 @@ std::vector<Link> accepted_links(const std::vector<Link>& all, const FrameFootpr
   };
   std::vector<Link> out;
   for (const Link& l : all) {
-    if (l.overlap < p.min_overlap) continue;
     if (!unrivalled(l, by_a[l.a.cluster]) || !unrivalled(l, by_b[l.b.cluster])) continue;
     const ClusterFootprint& fa = A.clusters[static_cast<std::size_t>(l.a.cluster)];
     const ClusterFootprint& fb = B.clusters[static_cast<std::size_t>(l.b.cluster)];
     const Eigen::Vector3d drift = fb.centroid - fa.centroid;
-    const double allowed = std::max(p.max_drift_per_frame, p.max_drift_share * std::max(fa.diagonal, fb.diagonal));
-    if (drift.norm() > allowed * gap) continue;
     // Moving or not: a moving object's clusters overlap better once the later one is shifted back by the drift
     // of their centroids; a parked one's drift comes from the changing view, and shifting only misaligns it.
-    if (shifted_overlap(fa, B, l.b.cluster, drift, p.link_voxel) > l.overlap * static_cast<double>(std::max(fa.voxels.size(), fb.voxels.size())))
-      continue;
-    out.push_back(l);
+    const double larger = static_cast<double>(std::max(fa.voxels.size(), fb.voxels.size()));
+    const double shifted = shifted_overlap(fa, B, l.b.cluster, drift, p.link_voxel) / larger;
+    if (shifted <= l.overlap) {
+      const double allowed = std::max(p.max_drift_per_frame, p.max_drift_share * std::max(fa.diagonal, fb.diagonal));
+      if (l.overlap >= p.min_overlap && drift.norm() <= allowed * gap) out.push_back(l);
+    } else if (p.moving && shifted >= p.min_overlap && drift.norm() <= p.max_moving_drift_per_frame * gap) {
+      Link m = l;
+      m.overlap = shifted;
+      m.moving = true;
+      out.push_back(m);
+    }
   }
   return out;
 }
@@ -291,7 +300,25 @@ std::vector<ObjectTrack> link_object_tracks(std::span<const ScanClusters> frames
                                        static_cast<int>(b - a), params);
       links.insert(links.end(), kept.begin(), kept.end());
     }
-  return tracks_from_links(std::move(links), first_node);
+  // Static tracks first; moving ones from the clusters left over.
+  std::vector<Link> still, moving;
+  for (const Link& l : links) (l.moving ? moving : still).push_back(l);
+  std::vector<ObjectTrack> tracks = tracks_from_links(std::move(still), first_node);
+  if (!moving.empty()) {
+    std::vector<char> taken(first_node.back(), 0);
+    for (const ObjectTrack& t : tracks)
+      for (const ClusterRef& m : t.members) taken[first_node[m.frame] + static_cast<std::size_t>(m.cluster)] = 1;
+    std::erase_if(moving, [&](const Link& l) {
+      return taken[first_node[l.a.frame] + static_cast<std::size_t>(l.a.cluster)] || taken[first_node[l.b.frame] + static_cast<std::size_t>(l.b.cluster)];
+    });
+    for (ObjectTrack& t : tracks_from_links(std::move(moving), first_node)) {
+      t.moving = true;
+      tracks.push_back(std::move(t));
+    }
+  }
+  for (ObjectTrack& t : tracks)
+    for (const ClusterRef& m : t.members) t.centroids.push_back(prints[m.frame].clusters[static_cast<std::size_t>(m.cluster)].centroid);
+  return tracks;
 }
 
 namespace {
@@ -327,6 +354,18 @@ std::size_t reference_member(const ObjectTrack& t, std::span<const ScanClusters>
   for (std::size_t m = 1; m < t.members.size(); ++m)
     if (cluster_size(frames[t.members[m].frame], t.members[m].cluster) > cluster_size(frames[t.members[best].frame], t.members[best].cluster)) best = m;
   return best;
+}
+
+// Where a member's object is relative to the reference's, in the world: zero for a static track, the centroid
+// difference for a moving one (which aligns the moving object's scans before the union).
+Eigen::Vector3d track_offset(const ObjectTrack& t, const ClusterRef& member, const ClusterRef& reference) {
+  if (!t.moving) return Eigen::Vector3d::Zero();
+  Eigen::Vector3d at_member = Eigen::Vector3d::Zero(), at_reference = Eigen::Vector3d::Zero();
+  for (std::size_t k = 0; k < t.members.size(); ++k) {
+    if (t.members[k] == member) at_member = t.centroids[k];
+    if (t.members[k] == reference) at_reference = t.centroids[k];
+  }
+  return at_member - at_reference;
 }
 
 // Cells of a box-shaped grid over the points of one union (a dense index: the union spans a few metres, so its
@@ -376,7 +415,7 @@ PointCloud track_union(const ObjectTrack& t, const ClusterRef& own, std::span<co
   member_of.reserve(total);
   for (std::uint32_t k = 0; k < order.size(); ++k) {
     const ScanClusters& f = frames[order[k].frame];
-    const Eigen::Isometry3d move = to_ref * f.pose;
+    const Eigen::Isometry3d move = to_ref * Eigen::Translation3d(-track_offset(t, order[k], own)) * f.pose;
     const std::size_t begin = f.offsets[static_cast<std::size_t>(order[k].cluster)], end = f.offsets[static_cast<std::size_t>(order[k].cluster) + 1];
     for (std::size_t i = begin; i < end; ++i) {
       const Eigen::Vector3d q = move * point_of(f.points, i);
@@ -460,7 +499,7 @@ AggregationStats aggregate_boxes(std::span<ScanClusters> frames, FrameBoxer& box
     ++stats.written;
     for (const ClusterRef& m : t.members) {
       cache::BoxRecord moved = record;
-      moved.box = move_box(record.box, ref.pose, frames[m.frame].pose);
+      moved.box = move_box(record.box, Eigen::Isometry3d(Eigen::Translation3d(track_offset(t, m, own))) * ref.pose, frames[m.frame].pose);
       replace_record(frames[m.frame].boxes, m.cluster, std::move(moved));
     }
   }

@@ -2,9 +2,10 @@
 // Box targets from several frames (psa-fitboxes --aggregate K, docs/boxes.md). A single scan sees one side of an
 // object, so its fitted box is too small and off-centre. Here the clusters of a sequence's frames are moved into
 // the world with the frames' LiDAR poses, clusters of frames at most K apart that occupy the same world voxels are
-// linked (static objects: a moving object leaves its voxels and is not linked), linked clusters form object tracks
-// (at most one cluster per frame), and each track's box is fitted once on the union of its clusters' points in the
-// frame where the object has most points, then written to every frame of the track in that frame's coordinates.
+// linked (a moving object's clusters once the later one is shifted back by their centroid drift), linked clusters
+// form object tracks (at most one cluster per frame; static and moving tracks apart), and each track's box is fitted
+// once on the union of its clusters' points (a moving track's aligned by their centroids) in the frame where the
+// object has most points, then written to every frame of the track in that frame's coordinates.
 // Clusters without a track keep their single-frame box.
 #include <Eigen/Geometry>
 
@@ -32,6 +33,11 @@ struct AggregationParams {
                                       // taken for a moving object (and not linked) when the later cluster overlaps
                                       // better shifted back by the drift. Both values gave the best medians on
                                       // psa-synth (docs/boxes.md)
+  bool moving = true;                // also aggregate moving objects: links whose later cluster overlaps better
+                                     // shifted back by the centroid drift form moving tracks, whose clusters are
+                                     // aligned by their centroids before the union (cyclists 0.60 -> 0.69 median
+                                     // BEV IoU on psa-synth v64, docs/boxes.md)
+  double max_moving_drift_per_frame = 2.0;  // m: a moving object's centroid moves at most this much per frame (20 m/s)
   int min_support = 2;               // a union point is kept when its link_voxel holds points of at least this many
                                      // of the track's frames: a neighbour merged into the cluster in one frame would
                                      // otherwise widen the box, which encloses every point
@@ -79,6 +85,8 @@ struct ClusterRef {
 // Clusters of one object in several frames, by frame; at least two, at most one per frame.
 struct ObjectTrack {
   std::vector<ClusterRef> members;
+  bool moving = false;                     // linked as a moving object: members are aligned by their centroids
+  std::vector<Eigen::Vector3d> centroids;  // world centroid of each member's points
 };
 
 // Links the clusters of `frames` (in time order) into tracks; deterministic.
