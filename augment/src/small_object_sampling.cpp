@@ -22,7 +22,8 @@ void SmallObjectParams::bind(config::Params& p, const std::string& prefix) {
   p.add(prefix + "range_jitter", &range_jitter, "the new range differs from the original by at most this, m (2)");
   p.add(prefix + "clearance", &clearance, "bird's-eye gap kept to every other box, m (0.3)");
   p.add(prefix + "ground_radius", &ground_radius, "scene points within this radius give the ground height, m (1.5)");
-  p.add(prefix + "ground_margin", &ground_margin, "scene points this far above the ground inside the box block it, m (0.15)");
+  p.add(prefix + "ground_margin", &ground_margin, "clustered points this far above the ground inside the box block it, m (0.15)");
+  p.add(prefix + "max_clutter_points", &max_clutter_points, "unclustered points allowed inside the box above that (10)");
   p.add(prefix + "database_frames", &database_frames, "psa-train: training frames read into the database (200)");
 }
 
@@ -39,6 +40,7 @@ void SmallObjectParams::validate() const {
   const auto non_negative = [](double v, const char* name) {
     if (!(v >= 0) || !std::isfinite(v)) throw UsageError(std::string("small_object_sampling.") + name + " must be >= 0, got " + std::to_string(v));
   };
+  if (max_clutter_points < 0) throw UsageError("small_object_sampling.max_clutter_points must be >= 0, got " + std::to_string(max_clutter_points));
   if (max_objects < 0 || attempts < 1 || min_points < 1 || database_frames < 1)
     throw UsageError("small_object_sampling: max_objects must be >= 0 and attempts, min_points, database_frames >= 1 (got " +
                      std::to_string(max_objects) + ", " + std::to_string(attempts) + ", " + std::to_string(min_points) + ", " +
@@ -145,8 +147,11 @@ std::size_t paste_small_objects(Scene& scene, const SmallObjectDatabase& databas
       const Box3D guard = grown(box, params.clearance);
       if (std::any_of(taken.begin(), taken.end(), [&](const Box3D& t) { return bev_intersection_area(guard, t) > 0; })) continue;
       bool blocked = false;
-      for (std::size_t i = 0; i < scene.size() && !blocked; ++i)
-        blocked = inside(box, scene.cloud.x[i], scene.cloud.y[i], scene.cloud.z[i], params.ground_margin) && scene.cluster[i] != kNoCluster;
+      int clutter = 0;
+      for (std::size_t i = 0; i < scene.size() && !blocked; ++i) {
+        if (!inside(box, scene.cloud.x[i], scene.cloud.y[i], scene.cloud.z[i], params.ground_margin)) continue;
+        blocked = scene.cluster[i] != kNoCluster || ++clutter > params.max_clutter_points;
+      }
       if (blocked) continue;
       // Clear the box (unclustered clutter above the ground), then add the object's points, moved like its box.
       std::vector<std::uint32_t> keep;

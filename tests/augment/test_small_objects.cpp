@@ -87,19 +87,22 @@ TEST(SmallObjects, PastedObjectsOverlapNothingAndStandOnTheGround) {
   EXPECT_GT(total, 40u * 4);  // most of the 8 per scene find a place
 }
 
-TEST(SmallObjects, NothingLandsInsideOtherClusters) {
-  // Every ground position is covered by a clustered "hedge" 0.3-1.0 m above the ground: no placement is free.
-  Scene s = scene_with_people(2);
-  Rng fill(5);
-  for (int k = 0; k < 60000; ++k) {
-    const double r = fill.uniform(3, 40), a = fill.uniform(-std::numbers::pi, std::numbers::pi);
-    s.cloud.push_back(static_cast<float>(r * std::cos(a)), static_cast<float>(r * std::sin(a)), static_cast<float>(fill.uniform(-1.4, -0.7)), 0.1F);
-    s.cluster.push_back(500);
+TEST(SmallObjects, NothingLandsInsideOtherClustersOrWalls) {
+  // Every ground position is covered by a "hedge" 0.3-1.0 m above the ground, clustered (its box kept) or not (its
+  // cluster rejected): no placement is free either way.
+  for (const std::int32_t hedge : {500, int{kNoCluster}}) {
+    Scene s = scene_with_people(2);
+    Rng fill(5);
+    for (int k = 0; k < 400000; ++k) {  // about 80 points per square metre, like a bush at 10 m
+      const double r = fill.uniform(3, 40), a = fill.uniform(-std::numbers::pi, std::numbers::pi);
+      s.cloud.push_back(static_cast<float>(r * std::cos(a)), static_cast<float>(r * std::sin(a)), static_cast<float>(fill.uniform(-1.4, -0.7)), 0.1F);
+      s.cluster.push_back(hedge);
+    }
+    SmallObjectDatabase db;
+    db.add(scene_with_people(1), enabled());
+    Rng rng(1);
+    EXPECT_EQ(paste_small_objects(s, db, enabled(), rng), 0u) << "hedge cluster " << hedge;
   }
-  SmallObjectDatabase db;
-  db.add(scene_with_people(1), enabled());
-  Rng rng(1);
-  EXPECT_EQ(paste_small_objects(s, db, enabled(), rng), 0u);
 }
 
 TEST(SmallObjects, SameSeedSameViewsAndOffChangesNothing) {
@@ -129,7 +132,8 @@ TEST(SmallObjects, ParametersAreChecked) {
   for (const auto& bad : std::vector<void (*)(SmallObjectParams&)>{
            [](SmallObjectParams& p) { p.max_objects = -1; }, [](SmallObjectParams& p) { p.attempts = 0; },
            [](SmallObjectParams& p) { p.max_length = 0; }, [](SmallObjectParams& p) { p.min_height = 3; },
-           [](SmallObjectParams& p) { p.clearance = -1; }, [](SmallObjectParams& p) { p.range_jitter = NAN; }}) {
+           [](SmallObjectParams& p) { p.clearance = -1; }, [](SmallObjectParams& p) { p.range_jitter = NAN; },
+           [](SmallObjectParams& p) { p.max_clutter_points = -1; }}) {
     SmallObjectParams p = enabled();
     bad(p);
     EXPECT_THROW(p.validate(), UsageError);

@@ -5,7 +5,8 @@
 // is turned about the sensor's vertical axis (its range and elevation, and so the scan pattern it was captured
 // with, stay as they were), moved along its ray by up to range_jitter, and set on the scene's ground there. A
 // placement is kept only where the box stays `clearance` away from every box of the scene and of the objects
-// pasted before, and holds no scene point above the ground (so nothing lands inside a wall or a tree).
+// pasted before, and holds no clustered point and at most max_clutter_points other points above the ground (so
+// nothing lands inside a wall or a tree, whether or not its cluster kept a box).
 #include <cstddef>
 #include <cstdint>
 #include <string>
@@ -30,7 +31,9 @@ struct SmallObjectParams {
   double range_jitter = 2.0;     // m: the pasted object's range differs from its original one by at most this
   double clearance = 0.3;        // m: gap kept to every other box, in the bird's-eye view
   double ground_radius = 1.5;    // m: scene points within this BEV radius of the new position give its ground height
-  double ground_margin = 0.15;   // m: scene points this far above the ground inside the new box block the placement
+  double ground_margin = 0.15;   // m: clustered scene points this far above the ground inside the new box block the placement
+  int max_clutter_points = 10;   // unclustered points allowed there (grass, noise, ground clusters without a box);
+                                 // more mean a wall or a bush whose cluster was rejected, and block it too
   int database_frames = 200;     // psa-train: frames, evenly spread over the training set, read into the database
 
   config::Params bind();         // keys without prefix
