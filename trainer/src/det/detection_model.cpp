@@ -61,7 +61,9 @@ at::Tensor scatter_to_bev(const at::Tensor& features, const at::Tensor& xy, cons
   const c10::Warning::WarningHandlerGuard quiet(&filter);
   // amax without the initial zeros, so negative features survive; empty cells stay 0.
   map = map.index_reduce(0, cell.to(features.device()), features.index_select(0, kept.to(features.device())), "amax", /*include_self=*/false);
-  return map.reshape({frames, rows, cols, channels}).permute({0, 3, 1, 2}).contiguous();
+  // The map is built cell-major, which is channels-last: kept so (no NCHW copy), the 2-D convolutions take
+  // libtorch's channels-last kernels (bench_detect with 64-channel heads: prediction 1.62x -> 1.46-1.50x the backbone forward).
+  return map.reshape({frames, rows, cols, channels}).permute({0, 3, 1, 2}).contiguous(at::MemoryFormat::ChannelsLast);
 }
 
 void DetectionModelConfig::validate() const {
