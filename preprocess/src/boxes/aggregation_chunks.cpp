@@ -21,10 +21,12 @@ AggregationChunks::AggregationChunks(const std::vector<data::FrameRef>& frames, 
   if (poses.size() != frames.size())
     throw Error("aggregation has " + std::to_string(poses.size()) + " poses for " + std::to_string(frames.size()) + " frames");
   std::map<std::pair<std::string, std::size_t>, std::size_t> block_of;  // (sequence folder, block number) -> block
+  std::vector<std::size_t> scan_index(frames.size());
   for (std::size_t i = 0; i < frames.size(); ++i) {
     const auto position = data::sequence_position(frames[i]);
     if (!position || !poses[i]) throw Error("--aggregate needs a pose for every frame", {frames[i].points.string(), frames[i].id});
     poses_.push_back(*poses[i]);
+    scan_index[i] = position->index;
     const std::string sequence = position->sequence_dir.lexically_normal().string();
     const auto key = std::make_pair(sequence, position->index / static_cast<std::size_t>(params_.chunk_frames));
     auto [it, inserted] = block_of.emplace(key, blocks_.size());
@@ -36,8 +38,7 @@ AggregationChunks::AggregationChunks(const std::vector<data::FrameRef>& frames, 
   }
   for (std::size_t b = 0; b < blocks_.size(); ++b) {
     Block& block = blocks_[b];
-    std::sort(block.members.begin(), block.members.end(),
-              [&](std::size_t x, std::size_t y) { return data::sequence_position(frames_[x])->index < data::sequence_position(frames_[y])->index; });
+    std::sort(block.members.begin(), block.members.end(), [&](std::size_t x, std::size_t y) { return scan_index[x] < scan_index[y]; });
     for (std::size_t k = 0; k < block.members.size(); ++k) where_[frames_[block.members[k]].id] = {b, k};
   }
 }

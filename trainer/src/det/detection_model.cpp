@@ -139,7 +139,7 @@ at::Tensor DetectionModelImpl::regression_at(const at::Tensor& trunk, const at::
   if (is_training()) throw Error("detection regression_at needs eval mode (batch norm from running statistics)");
   if (!trunk.defined() || trunk.dim() != 3 || !cells.defined() || cells.dim() != 1)
     throw Error("detection regression_at needs trunk [C, rows, cols] and cells [K]");
-  const std::int64_t channels = trunk.size(0), rows = trunk.size(1), cols = trunk.size(2), k = cells.size(0);
+  const std::int64_t channels = trunk.size(0), cols = trunk.size(2), k = cells.size(0);
   const at::Tensor index = cells.to(trunk.device(), at::kLong);
   const at::Tensor out_weight = regression_->weight.reshape({kCenterRegression, -1});
   if (regression_hidden_->is_empty()) {
@@ -158,7 +158,6 @@ at::Tensor DetectionModelImpl::regression_at(const at::Tensor& trunk, const at::
   const auto& bn = regression_hidden_->ptr(1)->as<torch::nn::BatchNorm2dImpl>();
   at::Tensor hidden = at::linear(patches, conv->weight.reshape({conv->weight.size(0), -1}));
   hidden = (hidden - bn->running_mean) / at::sqrt(bn->running_var + bn->options.eps()) * bn->weight + bn->bias;
-  (void)rows;
   return at::linear(at::relu(hidden), out_weight, regression_->bias);
 }
 
