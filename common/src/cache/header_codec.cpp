@@ -109,13 +109,14 @@ std::size_t header_bytes_wanted(std::string_view prefix) {
   return std::clamp(announced, kFixedHeaderSize, header_size_for(kMaxMetadataSize));
 }
 
-CacheHeader decode_header(std::string_view head, std::uint64_t file_size, std::optional<CacheKind> expected,
-                          const std::filesystem::path& path) {
-  const std::string size_text = std::to_string(file_size);
+namespace {
+
+// The magic names the cache kind; a kind other than the one expected is refused.
+CacheKind check_magic(std::string_view head, std::uint64_t file_size, std::optional<CacheKind> expected,
+                      const std::filesystem::path& path) {
   if (file_size == 0) fail("empty file (0 bytes), not a cache", path);
   if (head.size() < kMagicSize)
-    fail("truncated: file has " + size_text + " bytes, too short for the 8-byte magic", path);
-
+    fail("truncated: file has " + std::to_string(file_size) + " bytes, too short for the 8-byte magic", path);
   const std::string_view magic = head.substr(0, kMagicSize);
   const std::optional<CacheKind> kind = kind_of_magic(magic);
   if (!kind) fail("bad magic (expected " + expected_magic_text(expected) + ", found " + printable(magic) + ")", path);
@@ -124,12 +125,22 @@ CacheHeader decode_header(std::string_view head, std::uint64_t file_size, std::o
              std::string(magic_of(*expected)) + "), found a " + std::string(kind_name(*kind)) + " cache (" +
              std::string(magic) + ")",
          path);
+  return *kind;
+}
 
+// The fixed fields after the magic whose meaning depends on checks made after the checksum.
+struct UncheckedFields {
+  std::uint64_t dependency = 0;    // the dependency hash, meaningful only with kFlagHasDependency
+  std::uint32_t flags = 0;
+  std::uint32_t metadata_size = 0;  // bytes of metadata JSON after the fixed fields
+};
+
+// Reads the format version and the fixed fields into h.
+UncheckedFields read_fixed_fields(ByteReader& r, std::string_view head, std::uint64_t file_size, CacheHeader& h,
+                                  const std::filesystem::path& path) {
+  const std::string size_text = std::to_string(file_size);
   if (head.size() < 12)
     fail("truncated: file has " + size_text + " bytes, too short for the format version", path);
-  ByteReader r(head, kMagicSize);
-  CacheHeader h;
-  h.kind = *kind;
   h.format_version = r.u32();
   if (h.format_version != kFormatVersion)
     fail("unsupported format version " + std::to_string(h.format_version) + " (this build reads " +
@@ -139,22 +150,26 @@ CacheHeader decode_header(std::string_view head, std::uint64_t file_size, std::o
     fail("truncated: file has " + size_text + " bytes, less than the " + std::to_string(kMinHeaderSize) +
              "-byte minimum header",
          path);
-
+  UncheckedFields raw;
   h.header_size = r.u32();
   h.point_count = r.u64();
   h.record_count = r.u64();
   h.provenance.source.size = r.u64();
   h.provenance.source.hash = r.u64();
   h.provenance.params_hash = r.u64();
-  const std::uint64_t dependency = r.u64();
-  const std::uint32_t flags = r.u32();
-  const std::uint32_t metadata_size = r.u32();
+  raw.dependency = r.u64();
+  raw.flags = r.u32();
+  raw.metadata_size = r.u32();
   h.provenance.tool_version = r.padded(kToolVersionWidth);
   h.payload_size = r.u64();
   h.payload_checksum = r.u64();
+  return raw;
+}
 
-  // The header size locates the header checksum, so it is checked for consistency before the checksum
-  // can be; a corrupted size or metadata length is reported as such rather than as a checksum error.
+// The header size locates the header checksum, so it is checked for consistency before the checksum can be; a
+// corrupted size or metadata length is reported as such rather than as a checksum error.
+void check_header_size_and_checksum(std::string_view head, std::uint64_t file_size, std::uint32_t metadata_size,
+                                    CacheHeader& h, const std::filesystem::path& path) {
   if (metadata_size > kMaxMetadataSize)
     fail("corrupt header: metadata size " + std::to_string(metadata_size) + " exceeds the " +
              std::to_string(kMaxMetadataSize) + "-byte limit",
@@ -165,27 +180,31 @@ CacheHeader decode_header(std::string_view head, std::uint64_t file_size, std::o
              std::to_string(metadata_size) + " (expected " + std::to_string(expected_header_size) + ")",
          path);
   if (file_size < h.header_size || head.size() < h.header_size)
-    fail("truncated: header says header of " + std::to_string(h.header_size) + " bytes, file has " + size_text,
+    fail("truncated: header says header of " + std::to_string(h.header_size) + " bytes, file has " +
+             std::to_string(file_size),
          path);
-
   const std::size_t checksum_at = h.header_size - kHeaderChecksumSize;
   h.header_checksum = ByteReader(head, checksum_at).u64();
   const std::uint64_t computed = hash64(head.data(), checksum_at);
   if (computed != h.header_checksum)
     fail("header checksum mismatch (stored " + to_hex(h.header_checksum) + ", computed " + to_hex(computed) + ")",
          path);
+}
 
-  if ((flags & ~kKnownFlags) != 0)
-    fail("unknown header flags 0x" + to_hex(flags & ~kKnownFlags) + " (this build knows 0x" + to_hex(kKnownFlags) +
-             ")",
+void apply_flags(const UncheckedFields& raw, CacheHeader& h, const std::filesystem::path& path) {
+  if ((raw.flags & ~kKnownFlags) != 0)
+    fail("unknown header flags 0x" + to_hex(raw.flags & ~kKnownFlags) + " (this build knows 0x" +
+             to_hex(kKnownFlags) + ")",
          path);
-  if (flags & kFlagHasDependency) {
-    h.provenance.dependency_hash = dependency;
-  } else if (dependency != 0) {
-    fail("corrupt header: dependency hash " + to_hex(dependency) + " set without its flag", path);
+  if (raw.flags & kFlagHasDependency) {
+    h.provenance.dependency_hash = raw.dependency;
+  } else if (raw.dependency != 0) {
+    fail("corrupt header: dependency hash " + to_hex(raw.dependency) + " set without its flag", path);
   }
-  h.provenance.metadata_json = std::string(r.bytes(metadata_size));
+}
 
+// The file holds exactly the header and the payload it announces.
+void check_payload_size(std::uint64_t file_size, const CacheHeader& h, const std::filesystem::path& path) {
   const std::uint64_t after_header = file_size - h.header_size;
   if (after_header < h.payload_size)
     fail("truncated: header says payload of " + std::to_string(h.payload_size) + " bytes, file has " +
@@ -195,6 +214,20 @@ CacheHeader decode_header(std::string_view head, std::uint64_t file_size, std::o
     fail("trailing data: header says payload of " + std::to_string(h.payload_size) + " bytes, file has " +
              std::to_string(after_header) + " after the " + std::to_string(h.header_size) + "-byte header",
          path);
+}
+
+}  // namespace
+
+CacheHeader decode_header(std::string_view head, std::uint64_t file_size, std::optional<CacheKind> expected,
+                          const std::filesystem::path& path) {
+  CacheHeader h;
+  h.kind = check_magic(head, file_size, expected, path);
+  ByteReader r(head, kMagicSize);
+  const UncheckedFields raw = read_fixed_fields(r, head, file_size, h, path);
+  check_header_size_and_checksum(head, file_size, raw.metadata_size, h, path);
+  apply_flags(raw, h, path);
+  h.provenance.metadata_json = std::string(r.bytes(raw.metadata_size));
+  check_payload_size(file_size, h, path);
   return h;
 }
 

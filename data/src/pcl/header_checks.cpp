@@ -125,11 +125,11 @@ void check_nothing_after_data_reads_as_header(const std::filesystem::path& path,
   }
 }
 
-}  // namespace
+using PcdEntries = std::map<std::string, std::vector<std::string>>;
 
-void check_pcd_header(const std::filesystem::path& path) {
-  const HeaderLines h = read_header(path, "DATA", "PCD");
-  std::map<std::string, std::vector<std::string>> entries;
+// The header's keyword lines, each keyword once (COLUMNS read as FIELDS), its values after it.
+PcdEntries pcd_entries(const std::filesystem::path& path, const HeaderLines& h) {
+  PcdEntries entries;
   for (std::size_t i = 0; i < h.lines.size(); ++i) {
     const std::string& line = h.lines[i];
     auto words = split(line);
@@ -144,26 +144,37 @@ void check_pcd_header(const std::filesystem::path& path) {
     const std::string key = words[0] == "COLUMNS" ? "FIELDS" : words[0];
     // PCL acts on each line as it comes (POINTS sizes its buffer by the SIZE/COUNT seen so far), so a repeated
     // keyword makes it use values this check never compared (found by fuzzing: a 46-petabyte allocation).
-    if (entries.count(key))
-      fail(path, "PCD header repeats " + key + " (line " + std::to_string(i + 1) + ")");
+    if (entries.count(key)) fail(path, "PCD header repeats " + key + " (line " + std::to_string(i + 1) + ")");
     words.erase(words.begin());
     entries[key] = std::move(words);
   }
-  const auto need = [&](const char* key) -> const std::vector<std::string>& {
-    const auto it = entries.find(key);
-    if (it == entries.end() || it->second.empty()) fail(path, std::string("PCD header lacks ") + key);
-    return it->second;
-  };
-  const auto& fields = need("FIELDS");
-  const auto& sizes = need("SIZE");
-  const auto& types = need("TYPE");
+  return entries;
+}
+
+const std::vector<std::string>& need(const std::filesystem::path& path, const PcdEntries& entries, const char* key) {
+  const auto it = entries.find(key);
+  if (it == entries.end() || it->second.empty()) fail(path, std::string("PCD header lacks ") + key);
+  return it->second;
+}
+
+// Bytes and values of one point, from FIELDS, SIZE, TYPE and COUNT.
+struct PcdPointLayout {
+  std::uint64_t point_step = 0;        // bytes per point in the binary forms
+  std::uint64_t values_per_point = 0;  // numbers per point in the ascii form
+};
+
+PcdPointLayout pcd_point_layout(const std::filesystem::path& path, const PcdEntries& entries) {
+  const auto& fields = need(path, entries, "FIELDS");
+  const auto& sizes = need(path, entries, "SIZE");
+  const auto& types = need(path, entries, "TYPE");
   const std::vector<std::string> ones(fields.size(), "1");
-  const auto& counts = entries.count("COUNT") ? entries["COUNT"] : ones;
+  const auto count_entry = entries.find("COUNT");
+  const auto& counts = count_entry != entries.end() ? count_entry->second : ones;
   if (sizes.size() != fields.size() || types.size() != fields.size() || counts.size() != fields.size())
     fail(path, "PCD header has " + std::to_string(fields.size()) + " FIELDS but " + std::to_string(sizes.size()) +
                    " SIZE, " + std::to_string(types.size()) + " TYPE and " + std::to_string(counts.size()) +
                    " COUNT entries");
-  std::uint64_t point_step = 0, values_per_point = 0;
+  PcdPointLayout layout;
   for (std::size_t i = 0; i < fields.size(); ++i) {
     const std::uint64_t size = count_or_fail(path, sizes[i], "SIZE");
     const std::uint64_t count = count_or_fail(path, counts[i], "COUNT");
@@ -173,46 +184,64 @@ void check_pcd_header(const std::filesystem::path& path) {
     if (!ok || count == 0 || count > 1'000'000)
       fail(path, "PCD field '" + fields[i] + "' has an unsupported TYPE " + type + " / SIZE " + sizes[i] + " / COUNT " +
                      counts[i]);
-    point_step += size * count;
-    values_per_point += count;
+    layout.point_step += size * count;
+    layout.values_per_point += count;
   }
-  const std::uint64_t width = count_or_fail(path, need("WIDTH")[0], "WIDTH");
-  const std::uint64_t height = entries.count("HEIGHT") ? count_or_fail(path, need("HEIGHT")[0], "HEIGHT") : 1;
+  return layout;
+}
+
+// POINTS, which must equal WIDTH x HEIGHT (HEIGHT 1 and POINTS = WIDTH x HEIGHT when absent).
+std::uint64_t pcd_point_count(const std::filesystem::path& path, const PcdEntries& entries) {
+  const std::uint64_t width = count_or_fail(path, need(path, entries, "WIDTH")[0], "WIDTH");
+  const std::uint64_t height =
+      entries.count("HEIGHT") ? count_or_fail(path, need(path, entries, "HEIGHT")[0], "HEIGHT") : 1;
   const auto area = times(width, height);
   if (!area) fail(path, "PCD WIDTH x HEIGHT overflows");
-  const std::uint64_t points = entries.count("POINTS") ? count_or_fail(path, need("POINTS")[0], "POINTS") : *area;
+  const std::uint64_t points =
+      entries.count("POINTS") ? count_or_fail(path, need(path, entries, "POINTS")[0], "POINTS") : *area;
   if (points != *area)
     fail(path, "PCD header says POINTS " + std::to_string(points) + " but WIDTH x HEIGHT = " + std::to_string(*area));
-  check_nothing_after_data_reads_as_header(path, h.body_offset);
-  const std::string& data = need("DATA")[0];
+  return points;
+}
+
+// The binary_compressed block header (compressed and uncompressed sizes, little-endian u32) against the body.
+// Zero points too: PCL still reads the block header and allocates the size it claims (found by fuzzing).
+void check_compressed_block(const std::filesystem::path& path, const HeaderLines& h, std::uint64_t points,
+                            std::uint64_t bytes) {
   const std::uint64_t body = h.file_size - h.body_offset;
-  const auto bytes = times(points, point_step);
+  if (body < 8) fail(path, "truncated PCD: the compressed block header is missing");
+  std::ifstream in(path, std::ios::binary);
+  in.seekg(static_cast<std::streamoff>(h.body_offset));
+  unsigned char sizes_raw[8];
+  in.read(reinterpret_cast<char*>(sizes_raw), 8);
+  const auto u32 = [&](int at) {
+    return static_cast<std::uint64_t>(sizes_raw[at]) | static_cast<std::uint64_t>(sizes_raw[at + 1]) << 8 |
+           static_cast<std::uint64_t>(sizes_raw[at + 2]) << 16 | static_cast<std::uint64_t>(sizes_raw[at + 3]) << 24;
+  };
+  const std::uint64_t compressed = u32(0), uncompressed = u32(4);
+  if (compressed > body - 8)
+    fail(path, "truncated PCD: compressed block of " + std::to_string(compressed) + " bytes, " +
+                   std::to_string(body - 8) + " present");
+  if (uncompressed != bytes)
+    fail(path, "corrupt PCD: compressed block unpacks to " + std::to_string(uncompressed) + " bytes, " +
+                   std::to_string(points) + " points need " + std::to_string(bytes));
+}
+
+// The body after DATA holds at least what the header promises.
+void check_pcd_body(const std::filesystem::path& path, const HeaderLines& h, const std::string& data,
+                    std::uint64_t points, const PcdPointLayout& layout) {
+  const std::uint64_t body = h.file_size - h.body_offset;
+  const auto bytes = times(points, layout.point_step);
   if (!bytes) fail(path, "PCD point count overflows");
   if (data == "binary") {
     if (body < *bytes)
       fail(path, "truncated PCD: " + std::to_string(body) + " data bytes, " + std::to_string(points) + " points of " +
-                     std::to_string(point_step) + " bytes need " + std::to_string(*bytes));
+                     std::to_string(layout.point_step) + " bytes need " + std::to_string(*bytes));
   } else if (data == "binary_compressed") {
-    // Zero points too: PCL still reads the block header and allocates the size it claims (found by fuzzing).
-    if (body < 8) fail(path, "truncated PCD: the compressed block header is missing");
-    std::ifstream in(path, std::ios::binary);
-    in.seekg(static_cast<std::streamoff>(h.body_offset));
-    unsigned char sizes_raw[8];
-    in.read(reinterpret_cast<char*>(sizes_raw), 8);
-    const auto u32 = [&](int at) {
-      return static_cast<std::uint64_t>(sizes_raw[at]) | static_cast<std::uint64_t>(sizes_raw[at + 1]) << 8 |
-             static_cast<std::uint64_t>(sizes_raw[at + 2]) << 16 | static_cast<std::uint64_t>(sizes_raw[at + 3]) << 24;
-    };
-    const std::uint64_t compressed = u32(0), uncompressed = u32(4);
-    if (compressed > body - 8)
-      fail(path, "truncated PCD: compressed block of " + std::to_string(compressed) + " bytes, " +
-                     std::to_string(body - 8) + " present");
-    if (uncompressed != *bytes)
-      fail(path, "corrupt PCD: compressed block unpacks to " + std::to_string(uncompressed) + " bytes, " +
-                     std::to_string(points) + " points need " + std::to_string(*bytes));
+    check_compressed_block(path, h, points, *bytes);
   } else if (data == "ascii") {
     // Every value takes at least one character and one separator.
-    const auto min_text = times(points, values_per_point * 2);
+    const auto min_text = times(points, layout.values_per_point * 2);
     if (!min_text || *min_text > body + 1)
       fail(path, "truncated PCD: " + std::to_string(body) + " bytes of text cannot hold " + std::to_string(points) +
                      " points");
@@ -221,93 +250,134 @@ void check_pcd_header(const std::filesystem::path& path) {
   }
 }
 
-void check_ply_header(const std::filesystem::path& path) {
-  const HeaderLines h = read_header(path, "end_header", "PLY");
-  if (h.lines.empty() || h.lines[0] != "ply") fail(path, "not a PLY file: it does not start with 'ply'");
+// Byte sizes of the PLY scalar types.
+const std::map<std::string, std::uint64_t>& ply_type_sizes() {
   static const std::map<std::string, std::uint64_t> kTypeSize = {
       {"char", 1},  {"uchar", 1},   {"int8", 1},   {"uint8", 1},  {"short", 2}, {"ushort", 2},
       {"int16", 2}, {"uint16", 2},  {"int", 4},    {"uint", 4},   {"int32", 4}, {"uint32", 4},
       {"float", 4}, {"float32", 4}, {"double", 8}, {"float64", 8}};
-  std::string format;
-  std::uint64_t min_binary = 0, min_values = 0;
-  std::uint64_t element_count = 0, element_min_size = 0, element_values = 0;
-  bool in_element = false;
-  // PCL's PLYReader sizes its buffer by the cloud's width x height, not by the vertex count, and a mismatch makes
-  // it write past the buffer (an assert abort in Debian's build). "obj_info num_cols/num_rows" set width/height
-  // whenever they come; "element vertex N" sets N x 1 only if one of them is still 0. Both found by fuzzing
-  // (tests/fuzz/regressions/ply/): both obj_info values before the vertex element, and a single num_cols after it.
-  // PCL splits obj_info lines at spaces and tabs only, so the same split decides what it sees.
-  std::uint64_t pcl_width = 0, pcl_height = 0, vertex_count = 0;
-  int vertex_elements = 0;
-  const auto close_element = [&] {
-    if (!in_element) return;
-    const auto b = times(element_count, element_min_size), v = times(element_count, element_values);
-    if (!b || !v) fail(path, "PLY element count overflows");
-    min_binary += *b;
-    min_values += *v;
-  };
-  for (std::size_t i = 1; i < h.lines.size(); ++i) {
+  return kTypeSize;
+}
+
+// One pass over the PLY header lines, keeping what the body must hold and what PCL will make of the size.
+// PCL's PLYReader sizes its buffer by the cloud's width x height, not by the vertex count, and a mismatch makes it
+// write past the buffer (an assert abort in Debian's build). "obj_info num_cols/num_rows" set width/height whenever
+// they come; "element vertex N" sets N x 1 only if one of them is still 0. Both found by fuzzing
+// (tests/fuzz/regressions/ply/): both obj_info values before the vertex element, and a single num_cols after it.
+// PCL splits obj_info lines at spaces and tabs only, so the same split decides what it sees.
+class PlyHeaderScan {
+ public:
+  explicit PlyHeaderScan(const std::filesystem::path& path) : path_(path) {}
+
+  void line(const std::string& text, std::size_t number) {
     // PCL finds keywords after skipping blanks but then splits obj_info lines at every blank and asserts that
     // the first piece is "obj_info": a leading blank aborts the process (found by fuzzing).
-    if (!h.lines[i].empty() && std::isspace(static_cast<unsigned char>(h.lines[i][0])))
-      fail(path, "PLY header line " + std::to_string(i + 1) + " starts with a blank");
-    const auto w = split(h.lines[i]);
-    if (!w.empty() && w[0] == "obj_info") {
-      const auto pcl_words = split_at_spaces_and_tabs(h.lines[i]);
-      if (pcl_words.size() >= 3 && (pcl_words[1] == "num_cols" || pcl_words[1] == "num_rows")) {
-        if (pcl_words.size() != 3) fail(path, "bad PLY obj_info line '" + h.lines[i] + "'");
-        const std::uint64_t v = count_or_fail(path, pcl_words[2], "PLY obj_info " + pcl_words[1]);
-        if (v > 0xFFFFFFFFu) fail(path, "PLY obj_info " + pcl_words[1] + " " + pcl_words[2] + " is too large");
-        (pcl_words[1] == "num_cols" ? pcl_width : pcl_height) = v;
-      }
-      continue;
-    }
-    if (w.empty() || w[0] == "comment" || w[0] == "obj_info" || w[0] == "end_header") continue;
+    if (!text.empty() && std::isspace(static_cast<unsigned char>(text[0])))
+      fail(path_, "PLY header line " + std::to_string(number) + " starts with a blank");
+    const auto w = split(text);
+    if (!w.empty() && w[0] == "obj_info") return obj_info(text);
+    if (w.empty() || w[0] == "comment" || w[0] == "end_header") return;
     if (w[0] == "format") {
       if (w.size() != 3 || (w[1] != "ascii" && w[1] != "binary_little_endian" && w[1] != "binary_big_endian"))
-        fail(path, "bad PLY format line '" + h.lines[i] + "'");
-      format = w[1];
+        fail(path_, "bad PLY format line '" + text + "'");
+      format_ = w[1];
     } else if (w[0] == "element") {
-      if (w.size() != 3) fail(path, "bad PLY element line '" + h.lines[i] + "'");
-      close_element();
-      in_element = true;
-      element_count = count_or_fail(path, w[2], "PLY element count");
-      element_min_size = element_values = 0;
-      if (w[1] == "vertex") {
-        if (++vertex_elements > 1) fail(path, "PLY header declares more than one vertex element");
-        vertex_count = element_count;
-        if (pcl_width == 0 || pcl_height == 0) {
-          pcl_width = element_count;
-          pcl_height = 1;
-        }
-      }
+      element(w, text);
     } else if (w[0] == "property") {
-      if (!in_element) fail(path, "PLY property before any element: '" + h.lines[i] + "'");
-      const bool list = w.size() == 5 && w[1] == "list";
-      if (!(list || w.size() == 3)) fail(path, "bad PLY property line '" + h.lines[i] + "'");
-      const auto type = kTypeSize.find(w[1 + (list ? 1 : 0)]);
-      if (type == kTypeSize.end() || (list && !kTypeSize.count(w[3])))
-        fail(path, "unknown PLY property type in '" + h.lines[i] + "'");
-      element_min_size += type->second;  // a list costs at least its count
-      element_values += 1;
+      property(w, text);
     } else {
-      fail(path, "unexpected PLY header line '" + h.lines[i] + "'");
+      fail(path_, "unexpected PLY header line '" + text + "'");
     }
   }
-  close_element();
-  if (format.empty()) fail(path, "PLY header lacks a format line");
-  if (vertex_elements > 0 && pcl_width * pcl_height != vertex_count)
-    fail(path, "PLY obj_info gives " + std::to_string(pcl_width) + " x " + std::to_string(pcl_height) +
-                   " points (num_cols x num_rows), the vertex element has " + std::to_string(vertex_count));
-  const std::uint64_t body = h.file_size - h.body_offset;
-  if (format == "ascii") {
-    const auto min_text = times(min_values, 2);
-    if (!min_text || *min_text > body + 1)
-      fail(path, "truncated PLY: " + std::to_string(body) + " bytes of text cannot hold the declared elements");
-  } else if (body < min_binary) {
-    fail(path, "truncated PLY: " + std::to_string(body) + " data bytes, the declared elements need at least " +
-                   std::to_string(min_binary));
+
+  // After the last line: the format, PCL's width x height against the vertex count, the body size.
+  void finish(std::uint64_t body) {
+    close_element();
+    if (format_.empty()) fail(path_, "PLY header lacks a format line");
+    if (vertex_elements_ > 0 && pcl_width_ * pcl_height_ != vertex_count_)
+      fail(path_, "PLY obj_info gives " + std::to_string(pcl_width_) + " x " + std::to_string(pcl_height_) +
+                      " points (num_cols x num_rows), the vertex element has " + std::to_string(vertex_count_));
+    if (format_ == "ascii") {
+      const auto min_text = times(min_values_, 2);
+      if (!min_text || *min_text > body + 1)
+        fail(path_, "truncated PLY: " + std::to_string(body) + " bytes of text cannot hold the declared elements");
+    } else if (body < min_binary_) {
+      fail(path_, "truncated PLY: " + std::to_string(body) + " data bytes, the declared elements need at least " +
+                      std::to_string(min_binary_));
+    }
   }
+
+ private:
+  void obj_info(const std::string& text) {
+    const auto pcl_words = split_at_spaces_and_tabs(text);
+    if (pcl_words.size() < 3 || (pcl_words[1] != "num_cols" && pcl_words[1] != "num_rows")) return;
+    if (pcl_words.size() != 3) fail(path_, "bad PLY obj_info line '" + text + "'");
+    const std::uint64_t v = count_or_fail(path_, pcl_words[2], "PLY obj_info " + pcl_words[1]);
+    if (v > 0xFFFFFFFFu) fail(path_, "PLY obj_info " + pcl_words[1] + " " + pcl_words[2] + " is too large");
+    (pcl_words[1] == "num_cols" ? pcl_width_ : pcl_height_) = v;
+  }
+
+  void element(const std::vector<std::string>& w, const std::string& text) {
+    if (w.size() != 3) fail(path_, "bad PLY element line '" + text + "'");
+    close_element();
+    in_element_ = true;
+    element_count_ = count_or_fail(path_, w[2], "PLY element count");
+    element_min_size_ = element_values_ = 0;
+    if (w[1] != "vertex") return;
+    if (++vertex_elements_ > 1) fail(path_, "PLY header declares more than one vertex element");
+    vertex_count_ = element_count_;
+    if (pcl_width_ == 0 || pcl_height_ == 0) {
+      pcl_width_ = element_count_;
+      pcl_height_ = 1;
+    }
+  }
+
+  void property(const std::vector<std::string>& w, const std::string& text) {
+    if (!in_element_) fail(path_, "PLY property before any element: '" + text + "'");
+    const bool list = w.size() == 5 && w[1] == "list";
+    if (!(list || w.size() == 3)) fail(path_, "bad PLY property line '" + text + "'");
+    const auto& sizes = ply_type_sizes();
+    const auto type = sizes.find(w[1 + (list ? 1 : 0)]);
+    if (type == sizes.end() || (list && !sizes.count(w[3])))
+      fail(path_, "unknown PLY property type in '" + text + "'");
+    element_min_size_ += type->second;  // a list costs at least its count
+    element_values_ += 1;
+  }
+
+  void close_element() {
+    if (!in_element_) return;
+    const auto b = times(element_count_, element_min_size_), v = times(element_count_, element_values_);
+    if (!b || !v) fail(path_, "PLY element count overflows");
+    min_binary_ += *b;
+    min_values_ += *v;
+  }
+
+  const std::filesystem::path& path_;
+  std::string format_;
+  std::uint64_t min_binary_ = 0, min_values_ = 0;  // least body bytes (binary) and values (ascii) of all elements
+  std::uint64_t element_count_ = 0, element_min_size_ = 0, element_values_ = 0;  // the element being declared
+  bool in_element_ = false;
+  std::uint64_t pcl_width_ = 0, pcl_height_ = 0, vertex_count_ = 0;
+  int vertex_elements_ = 0;
+};
+
+}  // namespace
+
+void check_pcd_header(const std::filesystem::path& path) {
+  const HeaderLines h = read_header(path, "DATA", "PCD");
+  const PcdEntries entries = pcd_entries(path, h);
+  const PcdPointLayout layout = pcd_point_layout(path, entries);
+  const std::uint64_t points = pcd_point_count(path, entries);
+  check_nothing_after_data_reads_as_header(path, h.body_offset);
+  check_pcd_body(path, h, need(path, entries, "DATA")[0], points, layout);
+}
+
+void check_ply_header(const std::filesystem::path& path) {
+  const HeaderLines h = read_header(path, "end_header", "PLY");
+  if (h.lines.empty() || h.lines[0] != "ply") fail(path, "not a PLY file: it does not start with 'ply'");
+  PlyHeaderScan scan(path);
+  for (std::size_t i = 1; i < h.lines.size(); ++i) scan.line(h.lines[i], i + 1);
+  scan.finish(h.file_size - h.body_offset);
 }
 
 }  // namespace psa::data::detail

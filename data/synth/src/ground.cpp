@@ -62,81 +62,103 @@ double GroundLayout::max_step() const {
   return m;
 }
 
-bool GroundLayout::intersect(const double o[3], const double d[3], double t_max, GroundHit& hit) const {
-  const GroundSurface& g = base_;
-  // Along the ray the base height is quadratic in t: B(t) = b0 + b1 t + b2 t^2.
+namespace {
+
+// Along a ray o + t d the base height is quadratic in t, B(t) = b0 + b1 t + b2 t^2, so the ray's height above a
+// cell raised by h is f(t) = (o_z - b0 - h) + (d_z - b1) t - b2 t^2: the ray is above the ground while f > 0.
+struct RayAboveBase {
+  double z0 = 0;     // o_z - b0, metres
+  double slope = 0;  // d_z - b1
+  double curve = 0;  // -b2, 1/m
+};
+
+RayAboveBase ray_above_base(const GroundSurface& g, const double o[3], const double d[3]) {
   const double b0 = g.height(o[0], o[1]);
   const double b1 = g.slope_x * d[0] + g.slope_y * d[1] + 2 * g.curve_x * o[0] * d[0] + 2 * g.curve_y * o[1] * d[1];
   const double b2 = g.curve_x * d[0] * d[0] + g.curve_y * d[1] * d[1];
-  // f(t) = ray z - surface z = (o_z - b0 - offset) + (d_z - b1) t - b2 t^2; the ray is above ground while f > 0.
-  auto first_root = [&](double offset, double lo, double hi, double& t) {
-    const double c0 = o[2] - b0 - offset, c1 = d[2] - b1, c2 = -b2;
-    const double f_lo = c0 + c1 * lo + c2 * lo * lo;
-    if (f_lo <= 0) {  // already at or below the surface where the cell starts (only at a rising face)
-      t = lo;
+  return {o[2] - b0, d[2] - b1, -b2};
+}
+
+// The first t in [lo, hi] where the ray meets a cell raised by `offset`.
+bool first_root(const RayAboveBase& ray, double offset, double lo, double hi, double& t) {
+  const double c0 = ray.z0 - offset, c1 = ray.slope, c2 = ray.curve;
+  const double f_lo = c0 + c1 * lo + c2 * lo * lo;
+  if (f_lo <= 0) {  // already at or below the surface where the cell starts (only at a rising face)
+    t = lo;
+    return true;
+  }
+  if (std::abs(c2) < 1e-15) {
+    if (c1 >= 0) return false;
+    t = -c0 / c1;
+    return t >= lo && t <= hi;
+  }
+  const double disc = c1 * c1 - 4 * c2 * c0;
+  if (disc < 0) return false;
+  const double s = std::sqrt(disc);
+  // Numerically stable pair of roots.
+  const double q = -0.5 * (c1 + (c1 >= 0 ? s : -s));
+  double r1 = q / c2, r2 = q != 0 ? c0 / q : r1;
+  if (r1 > r2) std::swap(r1, r2);
+  for (double r : {r1, r2})
+    if (r >= lo && r <= hi) {
+      t = r;
       return true;
     }
-    if (std::abs(c2) < 1e-15) {
-      if (c1 >= 0) return false;
-      t = -c0 / c1;
-      return t >= lo && t <= hi;
-    }
-    const double disc = c1 * c1 - 4 * c2 * c0;
-    if (disc < 0) return false;
-    const double s = std::sqrt(disc);
-    // Numerically stable pair of roots.
-    const double q = -0.5 * (c1 + (c1 >= 0 ? s : -s));
-    double r1 = q / c2, r2 = q != 0 ? c0 / q : r1;
-    if (r1 > r2) std::swap(r1, r2);
-    for (double r : {r1, r2})
-      if (r >= lo && r <= hi) {
-        t = r;
-        return true;
-      }
-    return false;
-  };
+  return false;
+}
 
+// Ray distance from the origin coordinate `o` (direction `d`) to the next break after cell `index`; inf when the
+// ray runs parallel to the breaks or the cell is the outermost one.
+double distance_to_break(const std::vector<double>& breaks, int index, double o, double d) {
+  if (std::abs(d) <= 1e-12) return std::numeric_limits<double>::infinity();
+  const int next = d > 0 ? index : index - 1;
+  if (next < 0 || next >= static_cast<int>(breaks.size())) return std::numeric_limits<double>::infinity();
+  return (breaks[static_cast<std::size_t>(next)] - o) / d;
+}
+
+}  // namespace
+
+GroundHit GroundLayout::surface_hit(const GroundCell& c, const double o[3], const double d[3], double t) const {
+  GroundHit hit;
+  hit.t = t;
+  hit.semantic = c.semantic;
+  hit.reflectivity = c.reflectivity;
+  const double x = o[0] + t * d[0], y = o[1] + t * d[1];
+  if (c.semantic == semantic::road && on_lane_marking(x, y)) {
+    hit.semantic = semantic::lane_marking;
+    hit.reflectivity = 0.45f;
+  }
+  // Surface normal (-dB/dx, -dB/dy, 1), normalised.
+  const GroundSurface& g = base_;
+  const double gx = g.slope_x + 2 * g.curve_x * x, gy = g.slope_y + 2 * g.curve_y * y;
+  hit.cos_incidence = std::abs(-gx * d[0] - gy * d[1] + d[2]) / std::sqrt(gx * gx + gy * gy + 1);
+  return hit;
+}
+
+bool GroundLayout::intersect(const double o[3], const double d[3], double t_max, GroundHit& hit) const {
+  const RayAboveBase ray = ray_above_base(base_, o, d);
   int ix = index_x(o[0]), iy = index_y(o[1]);
-  const int step_x = d[0] > 0 ? 1 : -1, step_y = d[1] > 0 ? 1 : -1;
   double t = 0;
+  // Walk the cells the ray crosses in its bird's-eye projection, nearest first.
   for (int guard = 0; guard < 4096; ++guard) {
-    // Distance to the next break in x and y.
-    double tx = std::numeric_limits<double>::infinity(), ty = tx;
-    if (std::abs(d[0]) > 1e-12) {
-      const int bi = step_x > 0 ? ix : ix - 1;
-      if (bi >= 0 && bi < static_cast<int>(xs_.size())) tx = (xs_[static_cast<std::size_t>(bi)] - o[0]) / d[0];
-    }
-    if (std::abs(d[1]) > 1e-12) {
-      const int bj = step_y > 0 ? iy : iy - 1;
-      if (bj >= 0 && bj < static_cast<int>(ys_.size())) ty = (ys_[static_cast<std::size_t>(bj)] - o[1]) / d[1];
-    }
+    const double tx = distance_to_break(xs_, ix, o[0], d[0]), ty = distance_to_break(ys_, iy, o[1], d[1]);
     const double t_next = std::min({tx, ty, t_max});
     const GroundCell& c = cell(ix, iy);
     double t_hit;
-    if (first_root(c.offset, t, t_next, t_hit)) {
+    if (first_root(ray, c.offset, t, t_next, t_hit)) {
       if (t_hit <= 0 || t_hit > t_max) return false;
-      hit.t = t_hit;
-      hit.semantic = c.semantic;
-      hit.reflectivity = c.reflectivity;
-      const double x = o[0] + t_hit * d[0], y = o[1] + t_hit * d[1];
-      if (c.semantic == semantic::road && on_lane_marking(x, y)) {
-        hit.semantic = semantic::lane_marking;
-        hit.reflectivity = 0.45f;
-      }
-      // Surface normal (-dB/dx, -dB/dy, 1), normalised.
-      const double gx = g.slope_x + 2 * g.curve_x * x, gy = g.slope_y + 2 * g.curve_y * y;
-      hit.cos_incidence = std::abs(-gx * d[0] - gy * d[1] + d[2]) / std::sqrt(gx * gx + gy * gy + 1);
+      hit = surface_hit(c, o, d, t_hit);
       return true;
     }
     if (t_next >= t_max) return false;
     // Cross into the neighbouring cell; if it is higher and the ray is below its top, the ray hits the face.
     const bool cross_x = tx <= ty;
-    const int nix = cross_x ? ix + step_x : ix, niy = cross_x ? iy : iy + step_y;
+    const int nix = cross_x ? ix + (d[0] > 0 ? 1 : -1) : ix, niy = cross_x ? iy : iy + (d[1] > 0 ? 1 : -1);
     const GroundCell& n = cell(nix, niy);
     if (n.offset > c.offset) {
       const double x = o[0] + t_next * d[0], y = o[1] + t_next * d[1];
       const double z = o[2] + t_next * d[2];
-      const double top = g.height(x, y) + n.offset;
+      const double top = base_.height(x, y) + n.offset;
       if (z <= top && t_next > 0) {
         hit.t = t_next;
         // A curb face belongs to the raised cell (SemanticKITTI labels curbs as sidewalk).

@@ -119,7 +119,18 @@ class Builder {
     }
   }
 
+  // The ground: a gently sloped and crowned base surface, cut into cells by verge segments along x and by the
+  // street profile across y (road, parking, curb, sidewalk, verge, yard), with lane markings on the road.
   void build_ground() {
+    const GroundSurface base = draw_base_surface();
+    std::vector<double> xs = segment_breaks_x();
+    std::vector<double> ys = profile_breaks_y();
+    std::vector<GroundCell> cells = ground_cells(xs, ys);
+    std::vector<LaneLine> lanes = lane_lines();
+    scene_.ground = GroundLayout(base, std::move(xs), std::move(ys), std::move(cells), std::move(lanes));
+  }
+
+  GroundSurface draw_base_surface() {
     GroundSurface base;
     base.slope_x = rng_.uniform(-p_.max_slope, p_.max_slope);
     base.slope_y = rng_.uniform(-p_.max_cross_slope, p_.max_cross_slope);
@@ -128,8 +139,11 @@ class Builder {
     // Place the base so the ground is at z = 0 under the ego's start.
     base.z0 = 0;
     base.z0 = -base.height(scene_.ego.x, scene_.ego.y);
+    return base;
+  }
 
-    // Along x: verge segments of varying kind, plus side street edges.
+  // Along x: verge segments of varying kind, plus side street edges.
+  std::vector<double> segment_breaks_x() {
     std::vector<double> xs;
     for (double x = x_min_; x < x_max_;) {
       x += rng_.uniform(15.0, 50.0);
@@ -141,32 +155,43 @@ class Builder {
     }
     std::sort(xs.begin(), xs.end());
     xs.erase(std::unique(xs.begin(), xs.end(), [](double a, double b) { return std::abs(a - b) < 0.05; }), xs.end());
+    return xs;
+  }
 
-    // Along y, from the right (negative) outwards-in to the left: verge end, sidewalk end, curb, road edge.
+  // Along y, from the right (negative) outwards-in to the left: verge end, sidewalk end, curb, road edge.
+  std::vector<double> profile_breaks_y() const {
     std::vector<double> ys;
-    auto push_side = [&](const SideProfile& sp, int s) {
+    for (int s : {-1, 1}) {
+      const SideProfile& sp = side(s);
       std::vector<double> v = {sp.verge_end(), sp.sidewalk_end(), sp.curb()};
       if (sp.parking > 0) v.push_back(sp.road);
       for (double d : v) ys.push_back(s * d);
-    };
-    push_side(right_, -1);
-    push_side(left_, 1);
+    }
     std::sort(ys.begin(), ys.end());
+    return ys;
+  }
 
+  // The surface of one verge or yard segment.
+  struct VergeKind {
+    std::uint16_t semantic;
+    double offset;  // height above the road, metres
+    float refl;
+  };
+  VergeKind draw_verge(const SideProfile& sp) {
+    const double u = rng_.uniform();
+    if (u < 0.6)
+      return VergeKind{semantic::terrain, sp.curb_height + rng_.uniform(-0.04, 0.1),
+                       static_cast<float>(rng_.uniform(0.27, 0.37))};
+    if (u < 0.8)
+      return VergeKind{semantic::other_ground, sp.curb_height + rng_.uniform(-0.02, 0.02),
+                       static_cast<float>(rng_.uniform(0.2, 0.32))};
+    return VergeKind{semantic::sidewalk, sp.curb_height, static_cast<float>(rng_.uniform(0.25, 0.35))};
+  }
+
+  std::vector<GroundCell> ground_cells(const std::vector<double>& xs, const std::vector<double>& ys) {
     // The kind of each verge segment, drawn per x cell and side.
     const std::size_t nx = xs.size() + 1, ny = ys.size() + 1;
-    struct VergeKind {
-      std::uint16_t semantic;
-      double offset;
-      float refl;
-    };
     std::vector<VergeKind> verge_right(nx), verge_left(nx), yard_right(nx), yard_left(nx);
-    auto draw_verge = [&](const SideProfile& sp) {
-      const double u = rng_.uniform();
-      if (u < 0.6) return VergeKind{semantic::terrain, sp.curb_height + rng_.uniform(-0.04, 0.1), static_cast<float>(rng_.uniform(0.27, 0.37))};
-      if (u < 0.8) return VergeKind{semantic::other_ground, sp.curb_height + rng_.uniform(-0.02, 0.02), static_cast<float>(rng_.uniform(0.2, 0.32))};
-      return VergeKind{semantic::sidewalk, sp.curb_height, static_cast<float>(rng_.uniform(0.25, 0.35))};
-    };
     for (std::size_t i = 0; i < nx; ++i) {
       verge_right[i] = draw_verge(right_);
       verge_left[i] = draw_verge(left_);
@@ -204,7 +229,11 @@ class Builder {
         cells[i * ny + j] = c;
       }
     }
-    // Lane markings: dashed lane dividers, a centre line and solid edge lines.
+    return cells;
+  }
+
+  // Lane markings: dashed lane dividers, a centre line and solid edge lines.
+  std::vector<LaneLine> lane_lines() {
     std::vector<LaneLine> lanes;
     lanes.push_back({0.0, 0.075, rng_.chance(0.5) ? 0.0 : 3.0, 6.0});
     for (int s : {-1, 1}) {
@@ -212,7 +241,7 @@ class Builder {
       for (int k = 1; k < sp.lanes; ++k) lanes.push_back({s * k * lane_width_, 0.075, 3.0, 6.0});
       lanes.push_back({s * (sp.road - 0.15), 0.075, 0.0, 0.0});
     }
-    scene_.ground = GroundLayout(base, xs, ys, std::move(cells), std::move(lanes));
+    return lanes;
   }
 
   void add(SceneObject o, double x, double y, double yaw, bool thing) {

@@ -12,9 +12,8 @@
 #include "psa/preprocess/cluster/kdtree.hpp"
 #include "psa/preprocess/cluster/union_find.hpp"
 
-#if defined(__x86_64__) && defined(__GNUC__)
-#include <immintrin.h>
-#endif
+#include "kdtree_walk.hpp"
+#include "simd_platform.hpp"
 
 namespace psa::preprocess {
 namespace {
@@ -65,8 +64,7 @@ void sort_edges(std::vector<MstEdge>& edges) {
   }
 }
 
-#if defined(__x86_64__) && defined(__GNUC__)
-#define PSA_HAVE_AVX512_MST 1
+#ifdef PSA_HAVE_X86_SIMD
 // The queries of one leaf-block search, one per SIMD lane.
 struct MstLanes {
   alignas(64) float x[16], y[16], z[16], core[16];  // float coordinates and squared core distances
@@ -88,7 +86,7 @@ __attribute__((target("avx512f"))) void mst_scan_leaf_avx512(const MstLanes& q, 
   const __m512 qx = _mm512_load_ps(q.x), qy = _mm512_load_ps(q.y), qz = _mm512_load_ps(q.z);
   const __m512 qc = _mm512_load_ps(q.core);
   const auto valid = static_cast<__mmask16>((1u << q.count) - 1u);
-  __m512 filter = _mm512_set1_ps(KdTree3::float_bound(bc.w));
+  __m512 filter = _mm512_set1_ps(float_bound(bc.w));
   for (std::uint32_t i = begin; i < end; ++i) {
     if (comp[i] == q.component) continue;
     const __m512 dx = _mm512_sub_ps(qx, _mm512_set1_ps(X[i]));
@@ -103,7 +101,7 @@ __attribute__((target("avx512f"))) void mst_scan_leaf_avx512(const MstLanes& q, 
       const double wd = std::max({core2[s], core2[i], squared_distance(X[s], Y[s], Z[s], X[i], Y[i], Z[i])});
       if (wd < bc.w) {
         bc = {wd, s, i};
-        filter = _mm512_set1_ps(KdTree3::float_bound(bc.w));
+        filter = _mm512_set1_ps(float_bound(bc.w));
       }
     }
   }
@@ -122,7 +120,7 @@ class BoruvkaMst {
         points_(static_cast<std::uint32_t>(core2.size())), approximate_(params.approximate_mst), stats_(stats),
         uf_(points_), component_(points_), node_component_(nodes_.size()), best_(points_), lower_(core2),
         open_neighbours_(points_, k_), node_min_lower_(nodes_.size()), stale_bound_(nodes_.size(), kInf) {
-#ifdef PSA_HAVE_AVX512_MST
+#ifdef PSA_HAVE_X86_SIMD
     simd_ = params.simd && KdTree3::avx512_available();
 #endif
     compute_node_min_core();
@@ -284,7 +282,7 @@ class BoruvkaMst {
       probe_.pop_back();
       if (node_component_[id] == c) continue;
       const auto& nd = nodes_[id];
-      if (std::max({query_lower, node_min_core_[id], KdTree3::box_box_dist2(nd, query)}) >= bound) continue;
+      if (std::max({query_lower, node_min_core_[id], box_box_dist2(nd, query)}) >= bound) continue;
       if (nd.leaf()) return true;
       probe_.push_back(nd.right);
       probe_.push_back(nd.left);
@@ -305,16 +303,16 @@ class BoruvkaMst {
     const std::int32_t leaf = leaf_of_[q];
     if (node_component_[leaf] != c) scan_points(q, nodes_[leaf], c, best);
     climb_from_leaf(
-        nodes_, leaf, KdTree3::float_box(qx, qy, qz), climb_stack_,
+        nodes_, leaf, float_box(qx, qy, qz), climb_stack_,
         [&](const KdTree3::Node& ancestor) {
-          const double inner = KdTree3::inner_dist(ancestor, qx, qy, qz);
+          const double inner = inner_dist(ancestor, qx, qy, qz);
           return inner * inner >= std::min(best.w, cap);
         },
         [&](std::int32_t id, float box) {
           if (node_component_[id] == c) return true;
           // Float box distances are pruned against the bound widened by their error margin.
           const double bound = std::min(best.w, cap);
-          return std::max(lower_[q], node_min_core_[id]) >= bound || box > KdTree3::float_bound(bound);
+          return std::max(lower_[q], node_min_core_[id]) >= bound || box > float_bound(bound);
         },
         [&](std::int32_t id) {
           scan_points(q, nodes_[id], c, best);
@@ -338,11 +336,11 @@ class BoruvkaMst {
     stats_.boruvka_searches += active_.size();
     const bool lanes = load_lanes(c);
     climb_from_leaf(
-        nodes_, leaf_id, KdTree3::float_box(leaf), climb_stack_,
+        nodes_, leaf_id, float_box(leaf), climb_stack_,
         [&](const KdTree3::Node& ancestor) {
           const double bound = std::min(best.w, cap);
           for (const std::uint32_t q : active_) {
-            const double inner = KdTree3::inner_dist(ancestor, X_[q], Y_[q], Z_[q]);
+            const double inner = inner_dist(ancestor, X_[q], Y_[q], Z_[q]);
             if (inner * inner < bound) return false;
           }
           return true;
@@ -350,7 +348,7 @@ class BoruvkaMst {
         [&](std::int32_t id, float box) {
           if (node_component_[id] == c) return true;
           const double bound = std::min(best.w, cap);
-          return std::max(leaf_lower, node_min_core_[id]) >= bound || box > KdTree3::float_bound(bound);
+          return std::max(leaf_lower, node_min_core_[id]) >= bound || box > float_bound(bound);
         },
         [&](std::int32_t id) {
           scan_for_active(id, c, cap, lanes, best);
@@ -362,7 +360,7 @@ class BoruvkaMst {
   // The active queries of one leaf against the points of node `id`.
   void scan_for_active(std::int32_t id, std::uint32_t c, double cap, [[maybe_unused]] bool lanes, Candidate& best) {
     const auto& nd = nodes_[id];
-#ifdef PSA_HAVE_AVX512_MST
+#ifdef PSA_HAVE_X86_SIMD
     if (lanes) {
       mst_scan_leaf_avx512(lanes_, X_.data(), Y_.data(), Z_.data(), core2f_.data(), core2_.data(), component_.data(),
                            nd.begin, nd.end, best);
@@ -370,7 +368,7 @@ class BoruvkaMst {
     }
 #endif
     for (std::uint32_t q : active_) {
-      if (std::max({lower_[q], node_min_core_[id], KdTree3::box_dist2(nd, X_[q], Y_[q], Z_[q])}) >= std::min(best.w, cap)) continue;
+      if (std::max({lower_[q], node_min_core_[id], box_dist2(nd, X_[q], Y_[q], Z_[q])}) >= std::min(best.w, cap)) continue;
       scan_points(q, nd, c, best);
     }
   }
@@ -379,7 +377,7 @@ class BoruvkaMst {
   // against every point (the scalar scan skips queries by their bounds), so it is used in the exact mode only,
   // where that cannot change the result.
   bool load_lanes([[maybe_unused]] std::uint32_t c) {
-#ifdef PSA_HAVE_AVX512_MST
+#ifdef PSA_HAVE_X86_SIMD
     if (!(simd_ && !approximate_ && active_.size() <= 16)) return false;
     lanes_.count = static_cast<std::uint32_t>(active_.size()), lanes_.component = c;
     for (std::uint32_t a = 0; a < lanes_.count; ++a) {
@@ -444,7 +442,7 @@ class BoruvkaMst {
   std::vector<std::uint32_t> active_;  // the queries of the leaf being searched
   NodeStack probe_, query_stack_;
   DistanceNodeStack climb_stack_;
-#ifdef PSA_HAVE_AVX512_MST
+#ifdef PSA_HAVE_X86_SIMD
   MstLanes lanes_;
 #endif
 };

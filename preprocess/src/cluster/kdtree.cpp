@@ -1,10 +1,5 @@
 #include "psa/preprocess/cluster/kdtree.hpp"
 
-#if defined(__x86_64__) && defined(__GNUC__)
-#include <immintrin.h>
-#define PSA_HAVE_AVX512_KERNEL 1
-#endif
-
 #include <algorithm>
 #include <cstddef>
 #include <cstring>
@@ -14,7 +9,9 @@
 #include <stdexcept>
 #include <type_traits>
 
+#include "kdtree_walk.hpp"
 #include "psa/common/error.hpp"
+#include "simd_platform.hpp"
 
 namespace psa::preprocess {
 
@@ -172,139 +169,182 @@ struct KnnScratch {
   std::vector<std::uint32_t> out_i;
 };
 
+// Pushes (d, id) into a max-heap of at most K entries (slot 0 the largest) if it is nearer than the root.
+// The heap has K + 1 slots, the last a -inf sentinel, so the sift-down needs no bounds test.
+inline void heap_push(double* hd, std::uint32_t* hi, std::uint32_t& size, std::uint32_t K, double d,
+                      std::uint32_t id) {
+  std::uint32_t pos;
+  if (size < K) {
+    pos = size++;
+    while (pos > 0) {  // sift up
+      const std::uint32_t parent = (pos - 1) / 2;
+      if (hd[parent] >= d) break;
+      hd[pos] = hd[parent], hi[pos] = hi[parent];
+      pos = parent;
+    }
+  } else {
+    if (!(d < hd[0])) return;
+    pos = 0;
+    for (;;) {  // sift down from the root, replacing it
+      std::uint32_t child = 2 * pos + 1;
+      if (child >= K) break;
+      child += hd[child + 1] > hd[child];  // slot K is the sentinel: no branch here
+      if (hd[child] <= d) break;
+      hd[pos] = hd[child], hi[pos] = hi[child];
+      pos = child;
+    }
+  }
+  hd[pos] = d, hi[pos] = id;
+}
+
+// The portable search of one block of queries that share a leaf. The block is searched together: the tree is
+// walked once with the leaf's box and the largest current k-th distance of its queries, which amortises the
+// traversal over them. Each query keeps its K best in a max-heap: the root (slot 0) is the k-th distance,
+// which is all HDBSCAN needs from the order.
+class PortableKnnBlock {
+ public:
+  PortableKnnBlock(const KdTree3& tree, std::size_t leaf, std::uint32_t first, std::uint32_t count, std::uint32_t K,
+                   KnnScratch& scratch)
+      : nodes_(tree.nodes()), x_(tree.x().data()), y_(tree.y().data()), z_(tree.z().data()), leaf_(leaf),
+        first_(first), count_(count), K_(K), sc_(scratch) {
+    sc_.fill.assign(count_, 0);
+    sc_.heap_d.assign(std::size_t{count_} * (K_ + 1), std::numeric_limits<double>::infinity());
+    sc_.heap_i.assign(std::size_t{count_} * (K_ + 1), std::numeric_limits<std::uint32_t>::max());
+    for (std::uint32_t a = 0; a < count_; ++a) heap_d(a)[K_] = -std::numeric_limits<double>::infinity();
+  }
+
+  // Start at the query leaf and climb: at each ancestor, search the sibling subtree; stop as soon as every
+  // query's k-th distance is within the ancestor's box (nothing outside can be nearer).
+  void search() {
+    const KdTree3::Node& query_leaf = nodes_[leaf_];
+    scan_leaf(query_leaf);
+    double bound = block_bound();
+    auto from = static_cast<std::int32_t>(leaf_);
+    for (std::int32_t up = query_leaf.parent; up >= 0; from = up, up = nodes_[up].parent) {
+      if (all_enclosed_by(nodes_[from])) break;
+      const std::int32_t sibling = nodes_[up].left == from ? nodes_[up].right : nodes_[up].left;
+      sc_.stack.clear();
+      sc_.stack.push_back(sibling);
+      while (!sc_.stack.empty()) {
+        const KdTree3::Node& nd = nodes_[sc_.stack.back()];
+        sc_.stack.pop_back();
+        if (box_box_dist2(nd, query_leaf) > bound) continue;
+        if (nd.leaf()) {
+          scan_leaf(nd);
+          bound = block_bound();
+          continue;
+        }
+        push_children_nearer_first(sc_.stack, nd, box_box_dist2(nodes_[nd.left], query_leaf),
+                                   box_box_dist2(nodes_[nd.right], query_leaf));
+      }
+    }
+  }
+
+  // K results per query, max-heap order.
+  void write(double* out_d, std::uint32_t* out_i) const {
+    for (std::uint32_t a = 0; a < count_; ++a) {
+      const double* hd = &sc_.heap_d[std::size_t{a} * (K_ + 1)];
+      const std::uint32_t* hi = &sc_.heap_i[std::size_t{a} * (K_ + 1)];
+      std::copy(hd, hd + K_, out_d + std::size_t{a} * K_);
+      std::copy(hi, hi + K_, out_i + std::size_t{a} * K_);
+    }
+  }
+
+ private:
+  // Outside this range of squared distances (m^2) the float prefilter is skipped: above, floats could overflow
+  // (this also covers the not-yet-full heap, inf); below, float underflow would no longer be negligible
+  // against the margin (this covers duplicates, t = 0).
+  static constexpr double kFloatFilterMin = 1e-30, kFloatFilterMax = 1e30;
+
+  double* heap_d(std::uint32_t a) { return &sc_.heap_d[std::size_t{a} * (K_ + 1)]; }
+  std::uint32_t* heap_i(std::uint32_t a) { return &sc_.heap_i[std::size_t{a} * (K_ + 1)]; }
+  // Query a's current k-th squared distance (inf until its heap is full).
+  double kth(std::uint32_t a) const {
+    return sc_.fill[a] < K_ ? std::numeric_limits<double>::infinity() : sc_.heap_d[std::size_t{a} * (K_ + 1)];
+  }
+  double block_bound() const {
+    double bound = 0;
+    for (std::uint32_t a = 0; a < count_; ++a) bound = std::max(bound, kth(a));
+    return bound;
+  }
+  bool all_enclosed_by(const KdTree3::Node& ancestor) const {
+    for (std::uint32_t a = 0; a < count_; ++a) {
+      const std::uint32_t p = first_ + a;
+      const double inner = inner_dist(ancestor, x_[p], y_[p], z_[p]);
+      if (!(inner * inner >= kth(a))) return false;
+    }
+    return true;
+  }
+
+  void scan_leaf(const KdTree3::Node& leaf) {
+    for (std::uint32_t a = 0; a < count_; ++a) {
+      const std::uint32_t p = first_ + a;
+      const double kth_a = kth(a);
+      // A full heap of exact duplicates (k-th distance 0) cannot improve; without this test a big leaf of
+      // identical points (a leaf that cannot be split) costs its size squared.
+      if (kth_a == 0 || box_dist2(leaf, x_[p], y_[p], z_[p]) > kth_a) continue;
+      if (!(kth_a < kFloatFilterMax) || kth_a < kFloatFilterMin)  // heap not full yet, duplicates, absurd coordinates
+        scan_exact(a, leaf);
+      else
+        scan_prefiltered(a, leaf, kth_a);
+    }
+  }
+
+  void scan_exact(std::uint32_t a, const KdTree3::Node& leaf) {
+    const std::uint32_t p = first_ + a;
+    const double px = x_[p], py = y_[p], pz = z_[p];
+    double* hd = heap_d(a);
+    std::uint32_t* hi = heap_i(a);
+    std::uint32_t& fill = sc_.fill[a];
+    for (std::uint32_t slot = leaf.begin; slot < leaf.end && !(fill == K_ && hd[0] == 0); ++slot)
+      heap_push(hd, hi, fill, K_, squared_distance(px, py, pz, x_[slot], y_[slot], z_[slot]), slot);
+  }
+
+  // Float prefilter: a float squared distance is within a relative ~3e-7 of the exact one (five roundings of
+  // 2^-24, plus at most ~1e-44 absolute from underflow), so a point it puts beyond t (1 + 4e-6) is certainly not
+  // nearer than t. Only the survivors get the exact double distance, so core distances stay bit-identical to the
+  // double computation.
+  void scan_prefiltered(std::uint32_t a, const KdTree3::Node& leaf, double kth_a) {
+    const std::uint32_t size = leaf.end - leaf.begin;
+    const float *lx = x_ + leaf.begin, *ly = y_ + leaf.begin, *lz = z_ + leaf.begin;
+    sc_.d2f.resize(size), sc_.pass.resize(size);
+    float* d2f = sc_.d2f.data();
+    std::uint32_t* pass = sc_.pass.data();
+    const std::uint32_t p = first_ + a;
+    const float fx = x_[p], fy = y_[p], fz = z_[p];
+    const auto threshold = static_cast<float>(kth_a * (1 + 4e-6));
+    for (std::uint32_t j = 0; j < size; ++j) {  // vectorisable
+      const float dx = fx - lx[j], dy = fy - ly[j], dz = fz - lz[j];
+      d2f[j] = dx * dx + dy * dy + dz * dz;
+    }
+    std::uint32_t survivors = 0;
+    for (std::uint32_t j = 0; j < size; ++j) {  // branch-free compaction
+      pass[survivors] = j;
+      survivors += d2f[j] <= threshold;
+    }
+    const double px = x_[p], py = y_[p], pz = z_[p];
+    for (std::uint32_t s = 0; s < survivors; ++s) {
+      const std::uint32_t j = pass[s];
+      heap_push(heap_d(a), heap_i(a), sc_.fill[a], K_, squared_distance(px, py, pz, lx[j], ly[j], lz[j]),
+                leaf.begin + j);
+    }
+  }
+
+  const std::vector<KdTree3::Node>& nodes_;
+  const float *x_, *y_, *z_;  // tree-order coordinates
+  std::size_t leaf_;          // the leaf holding the block's queries
+  std::uint32_t first_, count_, K_;  // the block's first tree slot, its query count, neighbours per query
+  KnnScratch& sc_;
+};
+
 // Exact k nearest neighbours of the `nq` tree slots starting at `first`, which all lie in leaf `li`; K results
 // per query written to out_d / out_i (max-heap order). Scalar code for any CPU; also the AVX-512 kernel's
 // fallback for queries with too many near-ties.
 void knn_block_portable(const KdTree3& t, std::size_t li, std::uint32_t first, std::uint32_t nq, std::uint32_t K,
                         KnnScratch& sc, double* out_d, std::uint32_t* out_i) {
-  const auto& nodes = t.nodes();
-  const float *X = t.x().data(), *Y = t.y().data(), *Z = t.z().data();
-  const KdTree3::Node& L = nodes[li];
-  // The block is searched together: the tree is walked once with the leaf's box and the largest current k-th
-  // distance of its queries, which amortises the traversal over them. Each query keeps its K best in a
-  // max-heap: the root (slot 0) is the k-th distance, which is all HDBSCAN needs from the order.
-  // Outside this range of squared distances (m^2) the float prefilter is skipped: above, floats could overflow
-  // (this also covers the not-yet-full heap, inf); below, float underflow would no longer be negligible
-  // against the margin (this covers duplicates, t = 0).
-  constexpr double kFloatFilterMin = 1e-30, kFloatFilterMax = 1e30;
-  auto push = [K](double* hd, std::uint32_t* hi, std::uint32_t& size, double d, std::uint32_t id) {
-    std::uint32_t pos;
-    if (size < K) {
-      pos = size++;
-      while (pos > 0) {  // sift up
-        const std::uint32_t parent = (pos - 1) / 2;
-        if (hd[parent] >= d) break;
-        hd[pos] = hd[parent], hi[pos] = hi[parent];
-        pos = parent;
-      }
-    } else {
-      if (!(d < hd[0])) return;
-      pos = 0;
-      for (;;) {  // sift down from the root, replacing it
-        std::uint32_t c = 2 * pos + 1;
-        if (c >= K) break;
-        c += hd[c + 1] > hd[c];  // slot K is a -inf sentinel, so no bounds test and no branch here
-        if (hd[c] <= d) break;
-        hd[pos] = hd[c], hi[pos] = hi[c];
-        pos = c;
-      }
-    }
-    hd[pos] = d, hi[pos] = id;
-  };
-  auto& fill = sc.fill;
-  auto& heap_d = sc.heap_d;
-  auto& heap_i = sc.heap_i;
-  fill.assign(nq, 0);
-  // K + 1 slots per query, the last one a -inf sentinel.
-  heap_d.assign(std::size_t{nq} * (K + 1), std::numeric_limits<double>::infinity());
-  heap_i.assign(std::size_t{nq} * (K + 1), std::numeric_limits<std::uint32_t>::max());
-  for (std::uint32_t a = 0; a < nq; ++a) heap_d[std::size_t{a} * (K + 1) + K] = -std::numeric_limits<double>::infinity();
-  auto thr = [&](std::uint32_t a) {
-    return fill[a] < K ? std::numeric_limits<double>::infinity() : heap_d[std::size_t{a} * (K + 1)];
-  };
-  auto scan = [&](const KdTree3::Node& M) {
-    const std::uint32_t m = M.end - M.begin;
-    const float *mx = X + M.begin, *my = Y + M.begin, *mz = Z + M.begin;
-    sc.d2f.resize(m), sc.pass.resize(m);
-    float* d2f = sc.d2f.data();
-    std::uint32_t* pass = sc.pass.data();
-    for (std::uint32_t a = 0; a < nq; ++a) {
-      const std::uint32_t p = first + a;
-      const double px = X[p], py = Y[p], pz = Z[p];
-      const double tq = thr(a);
-      // A full heap of exact duplicates (k-th distance 0) cannot improve; without this test a big leaf of
-      // identical points (a leaf that cannot be split) costs its size squared.
-      if (tq == 0 || KdTree3::box_dist2(M, px, py, pz) > tq) continue;
-      double* hd = &heap_d[std::size_t{a} * (K + 1)];
-      std::uint32_t* hi = &heap_i[std::size_t{a} * (K + 1)];
-      if (!(tq < kFloatFilterMax) || tq < kFloatFilterMin) {  // heap not full yet, duplicates, absurd coordinates
-        for (std::uint32_t j = 0; j < m && !(fill[a] == K && hd[0] == 0); ++j)
-          push(hd, hi, fill[a], squared_distance(px, py, pz, mx[j], my[j], mz[j]), M.begin + j);
-        continue;
-      }
-      // Float prefilter: a float squared distance is within a relative ~3e-7 of the exact one (five roundings
-      // of 2^-24, plus at most ~1e-44 absolute from underflow), so a point it puts beyond t (1 + 4e-6) is
-      // certainly not nearer than t. Only the survivors get the exact double distance, so core distances stay
-      // bit-identical to the double computation.
-      const float fx = X[p], fy = Y[p], fz = Z[p];
-      const auto tf = static_cast<float>(tq * (1 + 4e-6));
-      for (std::uint32_t j = 0; j < m; ++j) {  // vectorisable
-        const float dx = fx - mx[j], dy = fy - my[j], dz = fz - mz[j];
-        d2f[j] = dx * dx + dy * dy + dz * dz;
-      }
-      std::uint32_t survivors = 0;
-      for (std::uint32_t j = 0; j < m; ++j) {  // branch-free compaction
-        pass[survivors] = j;
-        survivors += d2f[j] <= tf;
-      }
-      for (std::uint32_t s = 0; s < survivors; ++s) {
-        const std::uint32_t j = pass[s];
-        push(hd, hi, fill[a], squared_distance(px, py, pz, mx[j], my[j], mz[j]), M.begin + j);
-      }
-    }
-  };
-  auto bound = [&] {
-    double r = 0;
-    for (std::uint32_t a = 0; a < nq; ++a) r = std::max(r, thr(a));
-    return r;
-  };
-  // Start at the query leaf and climb: at each ancestor, search the sibling subtree; stop as soon as every
-  // query's k-th distance is within the ancestor's box (nothing outside can be nearer).
-  scan(L);
-  double R = bound();
-  auto from = static_cast<std::int32_t>(li);
-  for (std::int32_t up = L.parent; up >= 0; from = up, up = nodes[up].parent) {
-    const KdTree3::Node& A = nodes[from];
-    bool enclosed = true;
-    for (std::uint32_t a = 0; a < nq && enclosed; ++a) {
-      const std::uint32_t p = first + a;
-      const double in = KdTree3::inner_dist(A, X[p], Y[p], Z[p]);
-      enclosed = in * in >= thr(a);
-    }
-    if (enclosed) break;
-    const std::int32_t sibling = nodes[up].left == from ? nodes[up].right : nodes[up].left;
-    sc.stack.clear();
-    sc.stack.push_back(sibling);
-    while (!sc.stack.empty()) {
-      const std::int32_t id = sc.stack.back();
-      sc.stack.pop_back();
-      const KdTree3::Node& nd = nodes[id];
-      if (KdTree3::box_box_dist2(nd, L) > R) continue;
-      if (nd.leaf()) {
-        scan(nd);
-        R = bound();
-        continue;
-      }
-      const double dl = KdTree3::box_box_dist2(nodes[nd.left], L), dr = KdTree3::box_box_dist2(nodes[nd.right], L);
-      push_children_nearer_first(sc.stack, nd, dl, dr);
-    }
-  }
-  for (std::uint32_t a = 0; a < nq; ++a) {
-    const double* hd = &heap_d[std::size_t{a} * (K + 1)];
-    const std::uint32_t* hi = &heap_i[std::size_t{a} * (K + 1)];
-    std::copy(hd, hd + K, out_d + std::size_t{a} * K);
-    std::copy(hi, hi + K, out_i + std::size_t{a} * K);
-  }
+  PortableKnnBlock block(t, li, first, nq, K, sc);
+  block.search();
+  block.write(out_d, out_i);
 }
 
 // The SIMD kernels' per-query lists (see below).
@@ -312,7 +352,7 @@ constexpr std::uint32_t kExtra = 3;            // list slots beyond K, room for 
 constexpr std::uint32_t kExtraTied = 11;       // the same where near-ties are common (see widen_if_tied)
 constexpr std::uint32_t kMaxList = 64;         // K + kExtra at most; larger K uses the portable code
 
-#ifdef PSA_HAVE_AVX512_KERNEL
+#ifdef PSA_HAVE_X86_SIMD
 // GCC 12's own intrinsics (_mm512_max_ps, _mm512_reduce_max_ps) start from _mm512_undefined_ps(), which its
 // -W(maybe-)uninitialized reports as a use of an uninitialised value; a known false positive.
 #pragma GCC diagnostic push
@@ -471,8 +511,8 @@ void knn_leaf_simd(const KdTree3& t, std::size_t li, std::uint32_t K, KnnScratch
     const std::uint32_t nq = std::min<std::uint32_t>(W, L.end - c0);
     alignas(64) float qx[W], qy[W], qz[W], th[W];
     // The query box: the leaf's, or the chunk's own where the leaf has more points than lanes.
-    KdTree3::FloatBox qbox = KdTree3::float_box(L);
-    if (L.end - L.begin > W) qbox = KdTree3::float_box(X[c0], Y[c0], Z[c0]);
+    FloatBox qbox = float_box(L);
+    if (L.end - L.begin > W) qbox = float_box(X[c0], Y[c0], Z[c0]);
     for (std::uint32_t a = 0; a < W; ++a) {
       const std::uint32_t p = c0 + (a < nq ? a : 0);  // spare lanes repeat the first query
       qx[a] = X[p], qy[a] = Y[p], qz[a] = Z[p];
@@ -486,14 +526,14 @@ void knn_leaf_simd(const KdTree3& t, std::size_t li, std::uint32_t K, KnnScratch
     // float_bound(R) holds no point whose float distance could still pass a threshold.
     const bool saturated = b.scan(X, Y, Z, L.begin, L.end);
     double R = b.bound() * (1 + 1e-6);
-    float Rf = KdTree3::float_bound(R);
+    float Rf = float_bound(R);
     if (!saturated)
       climb_from_leaf(
           nodes, static_cast<std::int32_t>(li), qbox, stack,
           [&](const KdTree3::Node& A) {
             b.thresholds(th);
             for (std::uint32_t a = 0; a < nq; ++a) {
-              const double in = KdTree3::inner_dist(A, qx[a], qy[a], qz[a]);
+              const double in = inner_dist(A, qx[a], qy[a], qz[a]);
               if (in * in < double(th[a]) * (1 + 1e-6)) return false;
             }
             return true;
@@ -502,7 +542,7 @@ void knn_leaf_simd(const KdTree3& t, std::size_t li, std::uint32_t K, KnnScratch
           [&](std::int32_t id) {
             if (b.scan(X, Y, Z, nodes[id].begin, nodes[id].end)) return true;  // saturated: nothing can change
             R = b.bound() * (1 + 1e-6);
-            Rf = KdTree3::float_bound(R);
+            Rf = float_bound(R);
             return false;
           });
     alignas(64) float sv[kMaxList][W];
@@ -540,7 +580,7 @@ void knn_leaf_simd(const KdTree3& t, std::size_t li, std::uint32_t K, KnnScratch
 }  // namespace
 
 bool KdTree3::avx512_available() {
-#ifdef PSA_HAVE_AVX512_KERNEL
+#ifdef PSA_HAVE_X86_SIMD
   return __builtin_cpu_supports("avx512f");
 #else
   return false;
@@ -548,7 +588,7 @@ bool KdTree3::avx512_available() {
 }
 
 bool KdTree3::avx2_available() {
-#ifdef PSA_HAVE_AVX512_KERNEL
+#ifdef PSA_HAVE_X86_SIMD
   return __builtin_cpu_supports("avx2");
 #else
   return false;
@@ -582,7 +622,7 @@ void knn_all_leaves(const KdTree3& t, KdTree3::KnnKernel kernel, const KnnOutput
                    : (KdTree3::avx512_available() ? Kernel::avx512
                                                   : (KdTree3::avx2_available() ? Kernel::avx2 : Kernel::portable));
   if (!fits) kernel = Kernel::portable;
-#ifdef PSA_HAVE_AVX512_KERNEL
+#ifdef PSA_HAVE_X86_SIMD
   std::unique_ptr<Avx512Block> block512;
   std::unique_ptr<Avx2Block> block256;
   if (kernel == Kernel::avx512) block512 = std::make_unique<Avx512Block>(), block512->KE = K + kExtra;
@@ -592,7 +632,7 @@ void knn_all_leaves(const KdTree3& t, KdTree3::KnnKernel kernel, const KnnOutput
   for (std::size_t li = 0; li < nodes.size(); ++li) {
     const KdTree3::Node& L = nodes[li];
     if (!L.leaf()) continue;
-#ifdef PSA_HAVE_AVX512_KERNEL
+#ifdef PSA_HAVE_X86_SIMD
     if (kernel == Kernel::avx512) {
       knn_leaf_simd(t, li, K, sc, *block512, out);
       widen_if_tied(*block512);

@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <cmath>
 #include <string>
+#include <tuple>
 #include <utility>
 #include <vector>
 
@@ -100,6 +101,88 @@ at::Tensor occupied_groups(const at::Tensor& ids, std::int64_t groups) {
   return at::bincount(kept, {}, groups).gt(0);
 }
 
+// One view on the model's device: its sparse input, the backbone's output rows and each row's segment.
+struct ViewOnDevice {
+  VoxelBatch input;
+  at::Tensor features;
+  at::Tensor segment;  // segment id per row, or -1
+};
+
+// The box regression of both views' foreground voxels (query rows first, then key rows, in both the head's input
+// and the targets): the smooth-L1 sum and the number of rows. key_side holds the key view's features for the
+// head (the key encoder's, or the query encoder's when the key view's regression has a gradient).
+std::pair<at::Tensor, std::int64_t> box_regression_sum(BoxHead& head, const PretrainModelConfig& config,
+                                                       const PretrainBatch& batch, const ViewOnDevice& query,
+                                                       const ViewOnDevice& key, const at::Tensor& key_side,
+                                                       const Collectives& collectives) {
+  const c10::Device dev = query.segment.device();
+  const at::Tensor query_foreground = at::nonzero(query.segment.ge(0)).squeeze(1);
+  const at::Tensor key_foreground = at::nonzero(key.segment.ge(0)).squeeze(1);
+  const at::Tensor foreground = at::cat({query_foreground, key_foreground.add(query.features.size(0))});
+  at::Tensor prediction;
+  if (config.box_head_foreground_only)
+    prediction = head->forward(
+        at::cat({query.features.index_select(0, query_foreground), key_side.index_select(0, key_foreground)}, 0),
+        collectives);
+  else
+    prediction = head->forward(at::cat({query.features, key_side}, 0), collectives).index_select(0, foreground);
+  const at::Tensor anchors =
+      at::cat({query.input.tensor.features().slice(1, 0, 3), key.input.tensor.features().slice(1, 0, 3)}, 0)
+          .index_select(0, foreground);
+  const at::Tensor boxes = at::cat({float_matrix(batch.query.voxel_box, kBoxValues, dev),
+                                    float_matrix(batch.key.voxel_box, kBoxValues, dev)},
+                                   0)
+                               .index_select(0, foreground);
+  const double anchor = config.anchor_size;
+  const at::Tensor targets = encode_box_targets(anchors, boxes, BoxCoderParams{anchor, anchor, anchor, 1e-5});
+  return {smooth_l1(prediction, targets, config.smooth_l1_beta).sum(), foreground.size(0)};
+}
+
+// One rank's sums and counts of a step, before the reduction over ranks.
+struct LocalStepSums {
+  const InfoNceResult& nce;
+  at::Tensor box_sum, delta_sum;
+  std::int64_t foreground_rows = 0, query_rows = 0, key_rows = 0;
+};
+
+// One reduction for every count and (detached) sum, so that normalisers and log values are global; then the
+// loss (for the gradient, from this rank's sums) and the logged figures (global means).
+void reduce_and_normalise(const LocalStepSums& sums, const PretrainModelConfig& config, bool has_box, bool has_delta,
+                          const Collectives& collectives, PretrainStepOutput& out) {
+  const c10::Device dev = sums.box_sum.device();
+  const auto entry = [](const at::Tensor& t) { return t.detach().to(at::kDouble).reshape({}); };
+  std::vector<double> host_counts = {static_cast<double>(sums.nce.count), static_cast<double>(sums.foreground_rows),
+                                     static_cast<double>(sums.query_rows), static_cast<double>(sums.key_rows)};
+  const at::Tensor counts =
+      at::from_blob(host_counts.data(), {4}, at::TensorOptions().dtype(at::kDouble)).clone().to(dev);
+  const at::Tensor local =
+      at::cat({counts, at::stack({entry(sums.nce.correct), entry(sums.nce.loss_sum), entry(sums.box_sum),
+                                  entry(sums.delta_sum), entry(sums.nce.positive_cosine_sum),
+                                  entry(sums.nce.negative_cosine_sum)})});
+  const at::Tensor global = collectives.all_reduce_sum(local).cpu().contiguous();
+  const double* g = global.data_ptr<double>();
+  const double segments = g[0], foreground = g[1];
+  const double world = collectives.world_size();
+
+  out.loss = sums.nce.loss_sum * (config.contrastive_weight * world / std::max(segments, 1.0));
+  if (has_box) out.loss = out.loss + sums.box_sum * (config.box_weight * world / std::max(foreground, 1.0));
+  if (has_delta) out.loss = out.loss + sums.delta_sum * (config.delta_weight * world / std::max(segments, 1.0));
+
+  out.segments = static_cast<std::int64_t>(segments);
+  out.foreground_voxels = static_cast<std::int64_t>(foreground);
+  out.query_voxels = static_cast<std::int64_t>(g[2]);
+  out.key_voxels = static_cast<std::int64_t>(g[3]);
+  out.accuracy = g[4] / std::max(segments, 1.0);
+  out.loss_contrastive = g[5] / std::max(segments, 1.0);
+  out.loss_box = g[6] / std::max(foreground, 1.0);
+  out.loss_delta = g[7] / std::max(segments, 1.0);
+  out.positive_cosine = g[8] / std::max(segments, 1.0);
+  out.negative_cosine = g[9] / std::max(segments, 1.0);
+  out.loss_total = config.contrastive_weight * out.loss_contrastive + (has_box ? config.box_weight * out.loss_box : 0.0) +
+                   (has_delta ? config.delta_weight * out.loss_delta : 0.0);
+  out.contrastive_skipped = segments < 1.0;
+}
+
 }  // namespace
 
 PretrainModelImpl::PretrainModelImpl(PretrainModelConfig config) : config_(std::move(config)) {
@@ -139,100 +222,51 @@ PretrainStepOutput PretrainModelImpl::forward(const PretrainBatch& batch, const 
   check_batch(batch);
   const c10::Device dev = device();
   const at::TensorOptions options = at::TensorOptions().dtype(at::kFloat).device(dev);
-  const VoxelBatch query_input = to_sparse(batch.query, options);
-  const VoxelBatch key_input = to_sparse(batch.key, options);
-
-  const at::Tensor query_features = query_backbone_->forward(query_input.tensor).features();
-  at::Tensor key_features;
+  ViewOnDevice query{to_sparse(batch.query, options), {}, int64_tensor(batch.query.voxel_segment, dev)};
+  ViewOnDevice key{to_sparse(batch.key, options), {}, int64_tensor(batch.key.voxel_segment, dev)};
+  query.features = query_backbone_->forward(query.input.tensor).features();
   {
     at::NoGradGuard no_grad;
-    key_features = key_backbone_->forward(key_input.tensor).features();
+    key.features = key_backbone_->forward(key.input.tensor).features();
   }
 
   // Contrast groups: segments (cluster pooling) or scenes; a group must have voxels in both views to be compared.
-  const at::Tensor query_segment = int64_tensor(batch.query.voxel_segment, dev);
-  const at::Tensor key_segment = int64_tensor(batch.key.voxel_segment, dev);
   const bool by_cluster = config_.pooling == ContrastPooling::cluster;
   const std::int64_t groups = by_cluster ? batch.segment_count : batch.scenes();
-  const at::Tensor query_group = by_cluster ? query_segment : scene_of_rows(query_input, dev);
-  const at::Tensor key_group = by_cluster ? key_segment : scene_of_rows(key_input, dev);
-  const at::Tensor contrasted = at::nonzero(occupied_groups(query_group, groups).logical_and(occupied_groups(key_group, groups))).squeeze(1);
-
-  const at::Tensor query_embedding = query_projection_->forward(query_features, query_group, groups).index_select(0, contrasted);
+  const at::Tensor query_group = by_cluster ? query.segment : scene_of_rows(query.input, dev);
+  const at::Tensor key_group = by_cluster ? key.segment : scene_of_rows(key.input, dev);
+  const at::Tensor contrasted =
+      at::nonzero(occupied_groups(query_group, groups).logical_and(occupied_groups(key_group, groups))).squeeze(1);
+  const at::Tensor query_embedding =
+      query_projection_->forward(query.features, query_group, groups).index_select(0, contrasted);
   at::Tensor key_embedding;
   {
     at::NoGradGuard no_grad;
-    key_embedding = key_projection_->forward(key_features, key_group, groups).index_select(0, contrasted);
+    key_embedding = key_projection_->forward(key.features, key_group, groups).index_select(0, contrasted);
   }
   const InfoNceResult nce = info_nce(query_embedding, key_embedding, queue_->keys(), config_.temperature);
 
   PretrainStepOutput out;
   out.keys = (key_embedding / key_embedding.norm(2, {1}, /*keepdim=*/true).clamp_min(1e-12)).detach();
-
-  at::Tensor box_sum = at::zeros({}, options);
-  std::int64_t foreground_rows = 0;
+  LocalStepSums sums{nce, at::zeros({}, options), at::zeros({}, options), 0, query.input.tensor.rows(),
+                     key.input.tensor.rows()};
   if (box_head_) {
-    at::Tensor key_side = key_features;
-    if (config_.key_view_regression_grad) key_side = query_backbone_->forward(key_input.tensor).features();
-    const at::Tensor query_foreground = at::nonzero(query_segment.ge(0)).squeeze(1);
-    const at::Tensor key_foreground = at::nonzero(key_segment.ge(0)).squeeze(1);
-    // Query rows first, then key rows, in both the head's input and the targets.
-    const at::Tensor foreground = at::cat({query_foreground, key_foreground.add(query_features.size(0))});
-    at::Tensor prediction;
-    if (config_.box_head_foreground_only)
-      prediction = box_head_->forward(at::cat({query_features.index_select(0, query_foreground), key_side.index_select(0, key_foreground)}, 0),
-                                      collectives);
-    else
-      prediction = box_head_->forward(at::cat({query_features, key_side}, 0), collectives).index_select(0, foreground);
-    const at::Tensor anchors = at::cat({query_input.tensor.features().slice(1, 0, 3), key_input.tensor.features().slice(1, 0, 3)}, 0).index_select(0, foreground);
-    const at::Tensor boxes = at::cat({float_matrix(batch.query.voxel_box, kBoxValues, dev), float_matrix(batch.key.voxel_box, kBoxValues, dev)}, 0).index_select(0, foreground);
-    const double anchor = config_.anchor_size;
-    const at::Tensor targets = encode_box_targets(anchors, boxes, BoxCoderParams{anchor, anchor, anchor, 1e-5});
-    box_sum = smooth_l1(prediction, targets, config_.smooth_l1_beta).sum();
-    foreground_rows = foreground.size(0);
+    const at::Tensor key_side =
+        config_.key_view_regression_grad ? query_backbone_->forward(key.input.tensor).features() : key.features;
+    std::tie(sums.box_sum, sums.foreground_rows) =
+        box_regression_sum(box_head_, config_, batch, query, key, key_side, collectives);
   }
-
-  at::Tensor delta_sum = at::zeros({}, options);
   if (delta_heads_) {
     const at::Tensor query_boxes = float_matrix(batch.query.segment_box, kBoxValues, dev).index_select(0, contrasted);
     const at::Tensor key_boxes = float_matrix(batch.key.segment_box, kBoxValues, dev).index_select(0, contrasted);
     const at::Tensor prediction = delta_heads_->forward(query_embedding, key_embedding);
-    delta_sum = smooth_l1(prediction, delta_targets(query_boxes, key_boxes), config_.smooth_l1_beta).sum();
+    sums.delta_sum = smooth_l1(prediction, delta_targets(query_boxes, key_boxes), config_.smooth_l1_beta).sum();
   }
-
-  // One reduction for every count and (detached) sum: normalisers and log values are global.
-  const auto entry = [](const at::Tensor& t) { return t.detach().to(at::kDouble).reshape({}); };
-  std::vector<double> host_counts = {static_cast<double>(nce.count), static_cast<double>(foreground_rows), static_cast<double>(query_input.tensor.rows()),
-                                     static_cast<double>(key_input.tensor.rows())};
-  const at::Tensor counts = at::from_blob(host_counts.data(), {4}, at::TensorOptions().dtype(at::kDouble)).clone().to(dev);
-  const at::Tensor local = at::cat({counts, at::stack({entry(nce.correct), entry(nce.loss_sum), entry(box_sum), entry(delta_sum),
-                                                       entry(nce.positive_cosine_sum), entry(nce.negative_cosine_sum)})});
-  const at::Tensor global = collectives.all_reduce_sum(local).cpu().contiguous();
-  const double* g = global.data_ptr<double>();
-  const double segments = g[0], foreground = g[1];
-  const double world = collectives.world_size();
-
-  out.loss = nce.loss_sum * (config_.contrastive_weight * world / std::max(segments, 1.0));
-  if (box_head_) out.loss = out.loss + box_sum * (config_.box_weight * world / std::max(foreground, 1.0));
-  if (delta_heads_) out.loss = out.loss + delta_sum * (config_.delta_weight * world / std::max(segments, 1.0));
-
-  out.segments = static_cast<std::int64_t>(segments);
-  out.foreground_voxels = static_cast<std::int64_t>(foreground);
-  out.query_voxels = static_cast<std::int64_t>(g[2]);
-  out.key_voxels = static_cast<std::int64_t>(g[3]);
-  out.accuracy = g[4] / std::max(segments, 1.0);
-  out.loss_contrastive = g[5] / std::max(segments, 1.0);
-  out.loss_box = g[6] / std::max(foreground, 1.0);
-  out.loss_delta = g[7] / std::max(segments, 1.0);
-  out.positive_cosine = g[8] / std::max(segments, 1.0);
-  out.negative_cosine = g[9] / std::max(segments, 1.0);
-  out.loss_total = config_.contrastive_weight * out.loss_contrastive + (box_head_ ? config_.box_weight * out.loss_box : 0.0) +
-                   (delta_heads_ ? config_.delta_weight * out.loss_delta : 0.0);
-  out.contrastive_skipped = segments < 1.0;
+  reduce_and_normalise(sums, config_, static_cast<bool>(box_head_), static_cast<bool>(delta_heads_), collectives, out);
   if (out.contrastive_skipped) {
     if (batches_without_segments_ == 0)
-      log::warn("pretraining batch without segments (epoch " + std::to_string(batch.epoch) + ", batch " + std::to_string(batch.batch_in_epoch) +
-                "): contrastive loss is 0; later such batches are only counted");
+      log::warn("pretraining batch without segments (epoch " + std::to_string(batch.epoch) + ", batch " +
+                std::to_string(batch.batch_in_epoch) + "): contrastive loss is 0; later such batches are only counted");
     ++batches_without_segments_;
   }
   return out;
