@@ -1,7 +1,17 @@
 # psa_augment: beam-pattern re-rendering and view augmentations on a scene (points + cluster ids + boxes).
 # The trainer links it on GPU machines, so it depends on psa_common and psa_data only (no PCL, CGAL, OpenCV).
-file(GLOB PSA_AUGMENT_SOURCES CONFIGURE_DEPENDS src/*.cpp)
-add_library(psa_augment STATIC ${PSA_AUGMENT_SOURCES})
+add_library(psa_augment STATIC
+  src/beam_augment.cpp
+  src/beam_render.cpp
+  src/pipeline.cpp
+  src/random.cpp
+  src/scan_rings.cpp
+  src/scene.cpp
+  src/scene_from_caches.cpp
+  src/small_object_sampling.cpp
+  src/two_view.cpp
+  src/view_ops.cpp
+)
 psa_public_headers(psa_augment ${CMAKE_CURRENT_SOURCE_DIR}/include)
 psa_install_libraries(psa_augment)
 target_link_libraries(psa_augment PUBLIC psa_common psa_data PRIVATE yaml-cpp)

@@ -14,6 +14,14 @@ add_library(psa_common STATIC
   src/point_cloud.cpp
   src/progress.cpp
   src/stale_temporaries.cpp
+  # Binary per-frame caches (cluster and box caches) live in common/ so every stage shares one format.
+  src/cache/box_cache.cpp
+  src/cache/cache_file.cpp
+  src/cache/cache_header.cpp
+  src/cache/cluster_cache.cpp
+  src/cache/freshness.cpp
+  src/cache/header_codec.cpp
+  src/cache/labels_i32.cpp
 )
 psa_public_headers(psa_common ${CMAKE_CURRENT_SOURCE_DIR}/include)
 psa_public_headers(psa_common ${CMAKE_CURRENT_BINARY_DIR}/generated)  # version.hpp
@@ -21,13 +29,3 @@ psa_install_libraries(psa_common)
 target_link_libraries(psa_common
   PUBLIC CLI11::CLI11 Threads::Threads
   PRIVATE yaml-cpp PkgConfig::XXHASH)
-
-# Binary per-frame caches (cluster and box caches) live in common/ so every stage shares one format.
-file(GLOB PSA_CACHE_SOURCES CONFIGURE_DEPENDS src/cache/*.cpp)
-if(PSA_CACHE_SOURCES)
-  target_sources(psa_common PRIVATE ${PSA_CACHE_SOURCES})
-endif()
-
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tools/CMakeLists.txt)
-  add_subdirectory(tools)
-endif()

@@ -25,7 +25,5 @@ foreach(area common cache data synth preprocess boxes trainer augment viz fuzz r
   if(PSA_TRAINER_ONLY AND area MATCHES "^(preprocess|boxes|viz|fuzz|reliability|install)$")
     continue()  # the trainer-only (GPU) build has no PCL, CGAL or OpenCV
   endif()
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
-    add_subdirectory(${area})
-  endif()
+  add_subdirectory(${area})
 endforeach()

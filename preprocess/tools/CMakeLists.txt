@@ -12,5 +12,5 @@ if(TARGET psa_data_pcl)
 endif()
 
 # Box fitting and viewing tools (psa-fitboxes, psa-view).
-include(${CMAKE_CURRENT_SOURCE_DIR}/boxes.cmake OPTIONAL)
+include(${CMAKE_CURRENT_SOURCE_DIR}/boxes.cmake)
 psa_install_tools(psa-ground psa-cluster)

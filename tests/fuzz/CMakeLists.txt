@@ -4,7 +4,28 @@
 #   so each crasher found and fixed stays a CI test.
 option(PSA_FUZZ "Build libFuzzer targets (needs clang; configure with the fuzzer-no-link flags, see scripts/fuzz.sh)" OFF)
 
-file(GLOB PSA_FUZZ_TARGET_SOURCES CONFIGURE_DEPENDS targets/fuzz_*.cpp)
+set(PSA_FUZZ_TARGET_SOURCES
+  targets/fuzz_augment_pipeline.cpp
+  targets/fuzz_box_cache.cpp
+  targets/fuzz_boxes_json.cpp
+  targets/fuzz_cluster_cache.cpp
+  targets/fuzz_config_yaml.cpp
+  targets/fuzz_frame_list.cpp
+  targets/fuzz_kitti_bin.cpp
+  targets/fuzz_kitti_calib.cpp
+  targets/fuzz_kitti_label.cpp
+  targets/fuzz_kitti_poses.cpp
+  targets/fuzz_learning_map.cpp
+  targets/fuzz_npy.cpp
+  targets/fuzz_nuscenes_lidarseg.cpp
+  targets/fuzz_nuscenes_pcd_bin.cpp
+  targets/fuzz_pcd.cpp
+  targets/fuzz_ply.cpp
+  targets/fuzz_semantickitti_label.cpp
+  targets/fuzz_sensor_table.cpp
+  targets/fuzz_side_files.cpp
+  targets/fuzz_torch_pickle.cpp
+)
 set(PSA_FUZZ_LIBS psa_data psa_data_pcl psa_augment psa_common)
 
 if(PSA_FUZZ)

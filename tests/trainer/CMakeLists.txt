@@ -15,7 +15,5 @@ psa_add_torch_test(test_trainer_model SOURCES test_minkunet.cpp LIBS psa_trainer
 
 # Sub-areas (each with its own CMakeLists.txt).
 foreach(sub ssl data train seg det distributed interop)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
-    add_subdirectory(${sub})
-  endif()
+  add_subdirectory(${sub})
 endforeach()
