@@ -116,24 +116,18 @@ double distance_to_break(const std::vector<double>& breaks, int index, double o,
   return (breaks[static_cast<std::size_t>(next)] - o) / d;
 }
 
-}  // namespace
-
-GroundHit GroundLayout::surface_hit(const GroundCell& c, const double o[3], const double d[3], double t) const {
-  GroundHit hit;
+// Fills `hit` for a ray with direction d meeting cell c's top surface at distance t, above (x, y).
+void surface_hit(const GroundSurface& g, const GroundCell& c, bool lane_marking, double x, double y, const double d[3],
+                 double t, GroundHit& hit) {
   hit.t = t;
-  hit.semantic = c.semantic;
-  hit.reflectivity = c.reflectivity;
-  const double x = o[0] + t * d[0], y = o[1] + t * d[1];
-  if (c.semantic == semantic::road && on_lane_marking(x, y)) {
-    hit.semantic = semantic::lane_marking;
-    hit.reflectivity = 0.45f;
-  }
+  hit.semantic = lane_marking ? semantic::lane_marking : c.semantic;
+  hit.reflectivity = lane_marking ? 0.45f : c.reflectivity;
   // Surface normal (-dB/dx, -dB/dy, 1), normalised.
-  const GroundSurface& g = base_;
   const double gx = g.slope_x + 2 * g.curve_x * x, gy = g.slope_y + 2 * g.curve_y * y;
   hit.cos_incidence = std::abs(-gx * d[0] - gy * d[1] + d[2]) / std::sqrt(gx * gx + gy * gy + 1);
-  return hit;
 }
+
+}  // namespace
 
 bool GroundLayout::intersect(const double o[3], const double d[3], double t_max, GroundHit& hit) const {
   const RayAboveBase ray = ray_above_base(base_, o, d);
@@ -147,7 +141,8 @@ bool GroundLayout::intersect(const double o[3], const double d[3], double t_max,
     double t_hit;
     if (first_root(ray, c.offset, t, t_next, t_hit)) {
       if (t_hit <= 0 || t_hit > t_max) return false;
-      hit = surface_hit(c, o, d, t_hit);
+      const double x = o[0] + t_hit * d[0], y = o[1] + t_hit * d[1];
+      surface_hit(base_, c, c.semantic == semantic::road && on_lane_marking(x, y), x, y, d, t_hit, hit);
       return true;
     }
     if (t_next >= t_max) return false;

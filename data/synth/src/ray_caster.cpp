@@ -140,38 +140,42 @@ struct RaySurface {
 RaySurface trace_ray(const Scene& scene, const std::vector<PlacedPrimitive>& placed,
                      const std::vector<std::uint32_t>& candidates, const double origin[3], const double dir_sensor[3],
                      const double dir_world[3], double max_range, Rng& rng) {
-  RaySurface s;
-  s.range = max_range;
+  // Locals rather than the returned struct's fields, so that they stay in registers across the intersection calls.
+  double best = max_range, cos_incidence = 1;
+  float reflectivity = 0;
+  std::uint16_t semantic = 0, instance = 0;
+  bool hit = false, ground = false;
   GroundHit gh;
-  if (scene.ground.intersect(origin, dir_world, s.range, gh)) {
-    s.range = gh.t;
-    s.cos_incidence = gh.cos_incidence;
-    s.reflectivity = gh.reflectivity;
-    s.semantic = gh.semantic;
-    s.hit = s.ground = true;
+  if (scene.ground.intersect(origin, dir_world, best, gh)) {
+    best = gh.t;
+    cos_incidence = gh.cos_incidence;
+    reflectivity = gh.reflectivity;
+    semantic = gh.semantic;
+    hit = ground = true;
   }
+  const double dx = dir_sensor[0], dy = dir_sensor[1], dz = dir_sensor[2];
   for (std::uint32_t idx : candidates) {
     const PlacedPrimitive& p = placed[idx];
     Interval iv;
-    if (!intersect(p, dir_sensor[0], dir_sensor[1], dir_sensor[2], s.range, iv)) continue;
+    if (!intersect(p, dx, dy, dz, best, iv)) continue;
     double t = iv.t_enter;
     if (p.mean_free_path > 0) {
       // Foliage: the ray stops at an exponential depth inside the volume, or passes through it.
       t += rng.exponential(p.mean_free_path);
-      if (t >= iv.t_exit || t >= s.range) continue;
+      if (t >= iv.t_exit || t >= best) continue;
       iv.cos_incidence = 0.7;
     } else if (p.porosity > 0 && rng.chance(p.porosity)) {
       continue;
     }
-    s.range = t;
-    s.cos_incidence = iv.cos_incidence;
-    s.reflectivity = p.reflectivity;
-    s.semantic = p.semantic;
-    s.instance = p.instance;
-    s.hit = true;
-    s.ground = false;
+    best = t;
+    cos_incidence = iv.cos_incidence;
+    reflectivity = p.reflectivity;
+    semantic = p.semantic;
+    instance = p.instance;
+    hit = true;
+    ground = false;
   }
-  return s;
+  return {best, cos_incidence, reflectivity, semantic, instance, hit, ground};
 }
 
 // The sensor's view of a traced surface: a spurious mid-air return, detection threshold, dropout, range noise,

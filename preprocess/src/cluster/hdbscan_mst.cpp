@@ -251,7 +251,7 @@ class BoruvkaMst {
     query_stack_.clear();
     query_stack_.push_back(0);
     while (!query_stack_.empty()) {
-      const std::int32_t id = query_stack_.back();
+      const std::int32_t id = query_stack_.top_node();
       query_stack_.pop_back();
       const auto& nd = nodes_[id];
       if (!nd.leaf()) {
@@ -278,7 +278,7 @@ class BoruvkaMst {
     probe_.clear();
     probe_.push_back(0);
     while (!probe_.empty()) {
-      const std::int32_t id = probe_.back();
+      const std::int32_t id = probe_.top_node();
       probe_.pop_back();
       if (node_component_[id] == c) continue;
       const auto& nd = nodes_[id];

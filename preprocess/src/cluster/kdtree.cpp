@@ -226,7 +226,7 @@ class PortableKnnBlock {
       sc_.stack.clear();
       sc_.stack.push_back(sibling);
       while (!sc_.stack.empty()) {
-        const KdTree3::Node& nd = nodes_[sc_.stack.back()];
+        const KdTree3::Node& nd = nodes_[sc_.stack.top_node()];
         sc_.stack.pop_back();
         if (box_box_dist2(nd, query_leaf) > bound) continue;
         if (nd.leaf()) {

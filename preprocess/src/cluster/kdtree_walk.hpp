@@ -8,6 +8,7 @@
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #if defined(__SSE2__)
@@ -90,51 +91,59 @@ namespace psa::preprocess {
     return d;
   }
 
+// No distance: the entries of a plain depth-first walk.
+struct NoDistance {};
+
 // The stack of a depth-first walk over KdTree3 nodes, without heap allocation: a walk that pops one node and
 // pushes its two children holds at most depth + 1 entries, and median splits keep the depth <= 33 for any
-// 32-bit point count. Entry is a node id, or a node id with the box distance computed at the push.
-template <class Entry>
+// 32-bit point count. With Distance = float each entry also carries its node's box distance, computed once at the
+// push and tested again at the pop, when the search bound may have shrunk. Nodes and distances sit in separate
+// arrays: the walk reads the node ids far more often than the distances.
+template <class Distance>
 class WalkStack {
+  static constexpr bool kCarriesDistance = !std::is_same_v<Distance, NoDistance>;
+
  public:
   void clear() { size_ = 0; }
   bool empty() const { return size_ == 0; }
-  const Entry& back() const { return entries_[size_ - 1]; }
+  std::int32_t top_node() const { return nodes_[size_ - 1]; }
+  Distance top_distance() const
+    requires kCarriesDistance
+  {
+    return dist_[size_ - 1];
+  }
   void pop_back() { --size_; }
-  void push_back(const Entry& entry) {
+  void push_back(std::int32_t node, Distance distance = Distance{}) {
     if (size_ == kCapacity) throw std::length_error("KD-tree walk deeper than " + std::to_string(kCapacity));
-    entries_[size_++] = entry;
+    nodes_[size_] = node;
+    if constexpr (kCarriesDistance) dist_[size_] = distance;
+    ++size_;
   }
 
  private:
   static constexpr std::size_t kCapacity = 128;
-  Entry entries_[kCapacity];
+  std::int32_t nodes_[kCapacity];
+  Distance dist_[kCarriesDistance ? kCapacity : 1];
   std::size_t size_ = 0;
 };
 
-using NodeStack = WalkStack<std::int32_t>;
+using NodeStack = WalkStack<NoDistance>;
+using DistanceNodeStack = WalkStack<float>;
 
-// A node with its (float) box distance, computed once at the push and tested again at the pop, when the
-// search bound may have shrunk.
-struct NodeAtDistance {
-  std::int32_t node;
-  float distance;
-};
-using DistanceNodeStack = WalkStack<NodeAtDistance>;
-
-// Pushes a node's children so that the nearer one (smaller bound) pops first.
-inline void push_children_nearer_first(NodeStack& stack, const KdTree3::Node& nd, double d_left, double d_right) {
+// Pushes a node's children so that the nearer one (smaller bound) pops first; a stack that carries distances
+// keeps them with the nodes.
+template <class Distance, class Bound>
+void push_children_nearer_first(WalkStack<Distance>& stack, const KdTree3::Node& nd, Bound d_left, Bound d_right) {
+  const auto entry = [](Bound d) {
+    if constexpr (std::is_same_v<Distance, NoDistance>)
+      return NoDistance{};
+    else
+      return static_cast<Distance>(d);
+  };
   if (d_left <= d_right) {
-    stack.push_back(nd.right), stack.push_back(nd.left);
+    stack.push_back(nd.right, entry(d_right)), stack.push_back(nd.left, entry(d_left));
   } else {
-    stack.push_back(nd.left), stack.push_back(nd.right);
-  }
-}
-inline void push_children_nearer_first(DistanceNodeStack& stack, const KdTree3::Node& nd, float d_left,
-                                       float d_right) {
-  if (d_left <= d_right) {
-    stack.push_back({nd.right, d_right}), stack.push_back({nd.left, d_left});
-  } else {
-    stack.push_back({nd.left, d_left}), stack.push_back({nd.right, d_right});
+    stack.push_back(nd.left, entry(d_left)), stack.push_back(nd.right, entry(d_right));
   }
 }
 
@@ -149,14 +158,15 @@ void climb_from_leaf(const std::vector<KdTree3::Node>& nodes, std::int32_t leaf,
     if (enclosed(nodes[from])) return;
     const std::int32_t sibling = nodes[up].left == from ? nodes[up].right : nodes[up].left;
     stack.clear();
-    stack.push_back({sibling, box_dist2_float(nodes[sibling], qbox)});
+    stack.push_back(sibling, box_dist2_float(nodes[sibling], qbox));
     while (!stack.empty()) {
-      const NodeAtDistance top = stack.back();
+      const std::int32_t id = stack.top_node();
+      const float box = stack.top_distance();
       stack.pop_back();
-      if (skip(top.node, top.distance)) continue;
-      const KdTree3::Node& nd = nodes[top.node];
+      if (skip(id, box)) continue;
+      const KdTree3::Node& nd = nodes[id];
       if (nd.leaf()) {
-        if (visit(top.node)) return;
+        if (visit(id)) return;
         continue;
       }
       push_children_nearer_first(stack, nd, box_dist2_float(nodes[nd.left], qbox),

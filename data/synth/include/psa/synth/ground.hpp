@@ -68,8 +68,6 @@ class GroundLayout {
     return cells_[static_cast<std::size_t>(ix) * (ys_.size() + 1) + static_cast<std::size_t>(iy)];
   }
   bool on_lane_marking(double x, double y) const;
-  // The hit where the ray o + t d meets cell c's top surface.
-  GroundHit surface_hit(const GroundCell& c, const double o[3], const double d[3], double t) const;
 
   GroundSurface base_;
   std::vector<double> xs_, ys_;
