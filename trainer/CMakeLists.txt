@@ -16,6 +16,7 @@ add_library(psa_trainer STATIC
   src/data/pretrain_dataset.cpp
   src/data/pretrain_loader.cpp
   src/det/center_head.cpp
+  src/det/detect_run.cpp
   src/det/detect_train.cpp
   src/det/detection_model.cpp
   src/det/detection_sample.cpp
@@ -44,10 +45,12 @@ add_library(psa_trainer STATIC
   src/seg/confusion_matrix.cpp
   src/seg/finetune.cpp
   src/seg/finetune_config.cpp
+  src/seg/finetune_run.cpp
   src/seg/label_split.cpp
   src/seg/linear_probe.cpp
   src/seg/predict.cpp
   src/seg/probe_run.cpp
+  src/seg/seg_eval_run.cpp
   src/seg/seg_data.cpp
   src/seg/seg_loss.cpp
   src/seg/seg_model.cpp

@@ -59,6 +59,74 @@ struct Cluster {
   std::vector<float> x, y;
 };
 
+// A frame's reference clusters, as x/y arrays; `clustered` counts their points.
+std::vector<Cluster> clusters_of(const data::Frame& frame, const std::vector<std::int32_t>& labels, std::size_t& clustered) {
+  std::map<std::int32_t, Cluster> by_id;
+  clustered = 0;
+  for (std::size_t i = 0; i < labels.size(); ++i)
+    if (labels[i] >= 0 && frame.cloud.is_finite(i)) {
+      by_id[labels[i]].x.push_back(frame.cloud.x[i]);
+      by_id[labels[i]].y.push_back(frame.cloud.y[i]);
+      ++clustered;
+    }
+  std::vector<Cluster> clusters;
+  for (auto& [id, c] : by_id) clusters.push_back(std::move(c));
+  return clusters;
+}
+
+// Every cluster fitted by one method; for the L-shape methods also the angles evaluated per cluster and a count
+// (added to `mismatches`) of clusters where the fast search's angle differs from the exhaustive one's.
+void bench_method(const std::string& name, const std::string& method, const std::vector<Cluster>& clusters,
+                  std::size_t clustered, int runs, int& mismatches) {
+  const double n = static_cast<double>(clusters.size());
+  preprocess::BoxFitParams fp;
+  fp.method = method;
+  preprocess::BoxFitter fitter(fp);
+  const Timing t = time_runs(runs, [&] {
+    for (const auto& c : clusters) fitter.fit_rectangle(c.x, c.y);
+  });
+  std::string angles = "-";
+  if (method.rfind("lshape", 0) == 0) {
+    preprocess::LShapeFitter fast(fp.lshape());
+    auto ep = fp.lshape();
+    ep.exhaustive = true;
+    preprocess::LShapeFitter slow(ep);
+    long evaluations = 0;
+    for (const auto& c : clusters) {
+      const auto a = fast.fit(c.x, c.y), b = slow.fit(c.x, c.y);
+      evaluations += a.evaluations;
+      if (a.angle_index != b.angle_index) ++mismatches;
+    }
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.1f", evaluations / n);
+    angles = buf;
+  }
+  char ref_text[32] = "-";
+  if (method == "lshape-closeness") std::snprintf(ref_text, sizeof ref_text, "%.0f-%.0f", 3 * n, 35 * n);
+  std::printf("%-36s %8zu %7zu | %-16s %9.2f %7.2f %10.1f %12s %11s\n", name.c_str(), clusters.size(), clustered,
+              method.c_str(), t.median_ms, t.min_ms, 1000 * t.median_ms / n, ref_text, angles.c_str());
+}
+
+// The whole stage as psa-fitboxes runs it (default parameters: lshape-closeness, modest filters).
+void bench_stage(const std::string& name, const data::Frame& frame, const std::vector<std::int32_t>& labels,
+                 std::size_t clustered, int runs) {
+  preprocess::FrameBoxesParams params;
+  preprocess::FrameBoxer boxer(params);
+  preprocess::FrameBoxes last;
+  std::vector<double> group, ground, fit, filter;
+  const Timing stage = time_runs(runs, [&] {
+    last = boxer.run(frame.cloud, labels);
+    group.push_back(last.ms_group);
+    ground.push_back(last.ms_ground);
+    fit.push_back(last.ms_fit);
+    filter.push_back(last.ms_filter);
+  });
+  std::printf("%-36s %8zu %7zu | %-16s %9.2f %7.2f   medians: group %.2f, ground index %.2f, fit %.2f, filters %.2f; "
+              "%zu accepted\n",
+              name.c_str(), last.records.size(), clustered, "whole stage", stage.median_ms, stage.min_ms,
+              median(group), median(ground), median(fit), median(filter), last.accepted);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -96,62 +164,11 @@ int main(int argc, char** argv) {
       std::printf("%-36s labels have %zu entries, cloud %zu points\n", name.c_str(), labels.size(), frame.cloud.size());
       continue;
     }
-    std::map<std::int32_t, Cluster> by_id;
     std::size_t clustered = 0;
-    for (std::size_t i = 0; i < labels.size(); ++i)
-      if (labels[i] >= 0 && frame.cloud.is_finite(i)) {
-        by_id[labels[i]].x.push_back(frame.cloud.x[i]);
-        by_id[labels[i]].y.push_back(frame.cloud.y[i]);
-        ++clustered;
-      }
-    std::vector<Cluster> clusters;
-    for (auto& [id, c] : by_id) clusters.push_back(std::move(c));
-    const double n = static_cast<double>(clusters.size());
-
-    for (const std::string& method : preprocess::fit_method_names()) {
-      preprocess::BoxFitParams fp;
-      fp.method = method;
-      preprocess::BoxFitter fitter(fp);
-      const Timing t = time_runs(runs, [&] {
-        for (const auto& c : clusters) fitter.fit_rectangle(c.x, c.y);
-      });
-      std::string angles = "-";
-      if (method.rfind("lshape", 0) == 0) {
-        preprocess::LShapeFitter fast(fp.lshape());
-        auto ep = fp.lshape();
-        ep.exhaustive = true;
-        preprocess::LShapeFitter slow(ep);
-        long evaluations = 0;
-        for (const auto& c : clusters) {
-          const auto a = fast.fit(c.x, c.y), b = slow.fit(c.x, c.y);
-          evaluations += a.evaluations;
-          if (a.angle_index != b.angle_index) ++mismatches;
-        }
-        char buf[32];
-        std::snprintf(buf, sizeof buf, "%.1f", evaluations / n);
-        angles = buf;
-      }
-      char ref_text[32] = "-";
-      if (method == "lshape-closeness") std::snprintf(ref_text, sizeof ref_text, "%.0f-%.0f", 3 * n, 35 * n);
-      std::printf("%-36s %8zu %7zu | %-16s %9.2f %7.2f %10.1f %12s %11s\n", name.c_str(), clusters.size(), clustered,
-                  method.c_str(), t.median_ms, t.min_ms, 1000 * t.median_ms / n, ref_text, angles.c_str());
-    }
-    // The whole stage as psa-fitboxes runs it (default parameters: lshape-closeness, modest filters).
-    preprocess::FrameBoxesParams params;
-    preprocess::FrameBoxer boxer(params);
-    preprocess::FrameBoxes last;
-    std::vector<double> group, ground, fit, filter;
-    const Timing stage = time_runs(runs, [&] {
-      last = boxer.run(frame.cloud, labels);
-      group.push_back(last.ms_group);
-      ground.push_back(last.ms_ground);
-      fit.push_back(last.ms_fit);
-      filter.push_back(last.ms_filter);
-    });
-    std::printf("%-36s %8zu %7zu | %-16s %9.2f %7.2f   medians: group %.2f, ground index %.2f, fit %.2f, filters %.2f; "
-                "%zu accepted\n",
-                name.c_str(), last.records.size(), clustered, "whole stage", stage.median_ms, stage.min_ms,
-                median(group), median(ground), median(fit), median(filter), last.accepted);
+    const std::vector<Cluster> clusters = clusters_of(frame, labels, clustered);
+    for (const std::string& method : preprocess::fit_method_names())
+      bench_method(name, method, clusters, clustered, runs, mismatches);
+    bench_stage(name, frame, labels, clustered, runs);
   }
   std::printf("\nfast vs exhaustive L-shape search: %d clusters with a different angle\n", mismatches);
   return mismatches == 0 ? 0 : 1;

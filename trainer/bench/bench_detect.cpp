@@ -41,84 +41,121 @@ double median_ms(int repeats, const std::function<void()>& body) {
   return ms[ms.size() / 2];
 }
 
+struct BenchOptions {
+  std::string dataset = "../shared/data/real/kitti_object/training", backbone = "cpu";
+  int repeats = 5, threads = 1;
+  int bev_channels = det::DetectionModelConfig{}.bev_channels;
+  int head_channels = det::DetectionModelConfig{}.head_channels;
+  int regression_radius = det::CenterTargetParams{}.regression_radius;
+};
+
+void add_options(CLI::App& app, BenchOptions& o) {
+  app.add_option("--dataset", o.dataset, "KITTI-layout split (velodyne, label_2, calib)");
+  app.add_option("--backbone", o.backbone, "MinkUNet variant");
+  app.add_option("--repeats", o.repeats, "timed repeats per measurement");
+  app.add_option("--threads", o.threads, "compute threads");
+  app.add_option("--bev-channels", o.bev_channels, "width of the BEV trunk (model.bev_channels)");
+  app.add_option("--head-channels", o.head_channels, "hidden 3x3 layer before each head (model.head_channels; 0 = none)");
+  app.add_option("--regression-radius", o.regression_radius, "cells around each centre with regression targets (data.regression_radius)");
+}
+
+// The first frame of the split as the detector sees it.
+struct BenchInput {
+  det::DetectConfig cfg;
+  det::DetectionFrame frame;
+  det::DetectionSample sample;
+  psa::data::KittiCalib calib;
+  psa::trainer::VoxelBatch batch;
+};
+
+BenchInput load_input(const BenchOptions& o) {
+  BenchInput in;
+  in.cfg.model.backbone = psa::trainer::minkunet_variant(o.backbone);
+  in.cfg.model.bev_channels = o.bev_channels;
+  in.cfg.model.head_channels = o.head_channels;
+  in.cfg.sample.targets.regression_radius = o.regression_radius;
+  in.cfg.resolve();
+  in.frame = det::discover_detection_frames(o.dataset, "", /*need_labels=*/true).front();
+  const psa::PointCloud cloud = psa::data::read_frame(in.frame.ref).cloud;
+  in.calib = psa::data::read_kitti_calib(in.frame.calib);
+  const auto gt = psa::data::kitti_objects_to_gt_boxes(psa::data::read_kitti_label(in.frame.label), in.calib);
+  in.sample = det::make_detection_sample(cloud, gt, in.cfg.sample, in.cfg.augment, nullptr);
+  in.batch = psa::trainer::make_voxel_batch({&in.sample.voxels}, at::TensorOptions().dtype(at::kFloat));
+  return in;
+}
+
+// One detection training step (focal + weighted regression loss, AdamW), batch 1.
+double detection_step_ms(det::DetectionModel& model, const BenchInput& in, int repeats) {
+  model->train();
+  torch::optim::AdamW adam(model->parameters(), torch::optim::AdamWOptions(1e-4));
+  const at::Tensor heat = in.sample.targets.heatmap.unsqueeze(0);
+  const auto& t = in.sample.targets;
+  return median_ms(repeats, [&] {
+    adam.zero_grad();
+    const det::DetectionOutput out = model->forward(in.batch);
+    const at::Tensor loss = det::center_focal_loss(out.logits, heat) +
+                            0.25 * det::center_regression_loss_sum(out.regression[0], t.index, t.regression, t.weight) /
+                                static_cast<double>(std::max<std::int64_t>(t.objects, 1));
+    loss.backward();
+    adam.step();
+  });
+}
+
+// One segmentation fine-tuning step on the same backbone and voxels (random labels, SGD), batch 1.
+double segmentation_step_ms(const BenchInput& in, int repeats) {
+  psa::trainer::seg::SegModelConfig seg_config;
+  seg_config.backbone = in.cfg.model.backbone;
+  psa::trainer::seg::SegModel seg_model(seg_config);
+  seg_model->train();
+  torch::optim::SGD sgd(seg_model->parameters(), torch::optim::SGDOptions(1e-4));
+  const at::Tensor labels = at::randint(0, seg_config.num_classes, {in.batch.tensor.rows()}, at::kLong);
+  return median_ms(repeats, [&] {
+    sgd.zero_grad();
+    const at::Tensor loss = at::cross_entropy_loss(seg_model->forward(in.batch.tensor), labels);
+    loss.backward();
+    sgd.step();
+  });
+}
+
+void run_bench(const BenchOptions& o) {
+  psa::trainer::set_compute_threads(o.threads);
+  const c10::Device cpu(c10::kCPU);
+  const BenchInput in = load_input(o);
+  at::manual_seed(0);
+  det::DetectionModel model(in.cfg.model);
+  model->eval();
+  const double backbone_ms = median_ms(o.repeats, [&] {
+    at::NoGradGuard no_grad;
+    (void)model->backbone()->forward(in.batch.tensor);
+  });
+  const double predict_ms =
+      median_ms(o.repeats, [&] { (void)det::predict_objects(*model, in.sample, in.calib, in.cfg.predict, cpu); });
+  const double det_step_ms = detection_step_ms(model, in, o.repeats);
+  const double seg_step_ms = segmentation_step_ms(in, o.repeats);
+  std::printf("bench_detect: frame %s, %lld points in range, %lld voxels, backbone %s, BEV trunk %d channels, head layers %d channels, regression radius %d, %d thread(s), median of %d\n",
+              in.frame.ref.id.c_str(), static_cast<long long>(in.sample.points.size()), static_cast<long long>(in.sample.voxels.voxels()), o.backbone.c_str(),
+              o.bev_channels, o.head_channels, o.regression_radius, o.threads, o.repeats);
+  std::printf("%-44s %10s %8s\n", "measurement", "ms/frame", "ratio");
+  std::printf("%-44s %10.1f %8.2f\n", "backbone forward (no grad)", backbone_ms, 1.0);
+  std::printf("%-44s %10.1f %8.2f\n", "detection predict (forward+decode+NMS)", predict_ms, predict_ms / backbone_ms);
+  std::printf("%-44s %10.1f %8.2f\n", "detection training step (batch 1)", det_step_ms, det_step_ms / backbone_ms);
+  std::printf("%-44s %10.1f %8.2f\n", "segmentation fine-tuning step (batch 1)", seg_step_ms, seg_step_ms / backbone_ms);
+  std::printf("detection step / segmentation step: %.2f\n", det_step_ms / seg_step_ms);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"Detection vs segmentation speed on one backbone (docs/detection.md)", "bench_detect"};
-  std::string dataset = "../shared/data/real/kitti_object/training", backbone = "cpu";
-  int repeats = 5, threads = 1, bev_channels = det::DetectionModelConfig{}.bev_channels, head_channels = det::DetectionModelConfig{}.head_channels;
-  int regression_radius = det::CenterTargetParams{}.regression_radius;
-  app.add_option("--dataset", dataset, "KITTI-layout split (velodyne, label_2, calib)");
-  app.add_option("--backbone", backbone, "MinkUNet variant");
-  app.add_option("--repeats", repeats, "timed repeats per measurement");
-  app.add_option("--threads", threads, "compute threads");
-  app.add_option("--bev-channels", bev_channels, "width of the BEV trunk (model.bev_channels)");
-  app.add_option("--head-channels", head_channels, "hidden 3x3 layer before each head (model.head_channels; 0 = none)");
-  app.add_option("--regression-radius", regression_radius, "cells around each centre with regression targets (data.regression_radius)");
+  BenchOptions o;
+  add_options(app, o);
   CLI11_PARSE(app, argc, argv);
   try {
-    if (!fs::exists(dataset)) {
-      std::printf("bench_detect: %s not found (run from the project root with ../shared beside it, or pass --dataset)\n", dataset.c_str());
+    if (!fs::exists(o.dataset)) {
+      std::printf("bench_detect: %s not found (run from the project root with ../shared beside it, or pass --dataset)\n", o.dataset.c_str());
       return 0;
     }
-    psa::trainer::set_compute_threads(threads);
-    const c10::Device cpu(c10::kCPU);
-    det::DetectConfig cfg;
-    cfg.model.backbone = psa::trainer::minkunet_variant(backbone);
-    cfg.model.bev_channels = bev_channels;
-    cfg.model.head_channels = head_channels;
-    cfg.sample.targets.regression_radius = regression_radius;
-    cfg.resolve();
-    const auto frames = det::discover_detection_frames(dataset, "", /*need_labels=*/true);
-    const det::DetectionFrame& f = frames.front();
-    const psa::PointCloud cloud = psa::data::read_frame(f.ref).cloud;
-    const auto gt = psa::data::kitti_objects_to_gt_boxes(psa::data::read_kitti_label(f.label), psa::data::read_kitti_calib(f.calib));
-    const det::DetectionSample sample = det::make_detection_sample(cloud, gt, cfg.sample, cfg.augment, nullptr);
-    const psa::data::KittiCalib calib = psa::data::read_kitti_calib(f.calib);
-    const psa::trainer::VoxelBatch batch = psa::trainer::make_voxel_batch({&sample.voxels}, at::TensorOptions().dtype(at::kFloat));
-
-    at::manual_seed(0);
-    det::DetectionModel model(cfg.model);
-    psa::trainer::seg::SegModelConfig seg_config;
-    seg_config.backbone = cfg.model.backbone;
-    psa::trainer::seg::SegModel seg_model(seg_config);
-
-    model->eval();
-    const double backbone_ms = median_ms(repeats, [&] {
-      at::NoGradGuard no_grad;
-      (void)model->backbone()->forward(batch.tensor);
-    });
-    const double predict_ms = median_ms(repeats, [&] { (void)det::predict_objects(*model, sample, calib, cfg.predict, cpu); });
-    model->train();
-    torch::optim::AdamW adam(model->parameters(), torch::optim::AdamWOptions(1e-4));
-    const at::Tensor heat = sample.targets.heatmap.unsqueeze(0);
-    const double det_step_ms = median_ms(repeats, [&] {
-      adam.zero_grad();
-      const det::DetectionOutput out = model->forward(batch);
-      const at::Tensor loss = det::center_focal_loss(out.logits, heat) +
-                              0.25 * det::center_regression_loss_sum(out.regression[0], sample.targets.index, sample.targets.regression, sample.targets.weight) /
-                                  static_cast<double>(std::max<std::int64_t>(sample.targets.objects, 1));
-      loss.backward();
-      adam.step();
-    });
-    seg_model->train();
-    torch::optim::SGD sgd(seg_model->parameters(), torch::optim::SGDOptions(1e-4));
-    const at::Tensor labels = at::randint(0, seg_config.num_classes, {batch.tensor.rows()}, at::kLong);
-    const double seg_step_ms = median_ms(repeats, [&] {
-      sgd.zero_grad();
-      const at::Tensor loss = at::cross_entropy_loss(seg_model->forward(batch.tensor), labels);
-      loss.backward();
-      sgd.step();
-    });
-    std::printf("bench_detect: frame %s, %lld points in range, %lld voxels, backbone %s, BEV trunk %d channels, head layers %d channels, regression radius %d, %d thread(s), median of %d\n",
-                f.ref.id.c_str(), static_cast<long long>(sample.points.size()), static_cast<long long>(sample.voxels.voxels()), backbone.c_str(), bev_channels,
-                head_channels, regression_radius, threads, repeats);
-    std::printf("%-44s %10s %8s\n", "measurement", "ms/frame", "ratio");
-    std::printf("%-44s %10.1f %8.2f\n", "backbone forward (no grad)", backbone_ms, 1.0);
-    std::printf("%-44s %10.1f %8.2f\n", "detection predict (forward+decode+NMS)", predict_ms, predict_ms / backbone_ms);
-    std::printf("%-44s %10.1f %8.2f\n", "detection training step (batch 1)", det_step_ms, det_step_ms / backbone_ms);
-    std::printf("%-44s %10.1f %8.2f\n", "segmentation fine-tuning step (batch 1)", seg_step_ms, seg_step_ms / backbone_ms);
-    std::printf("detection step / segmentation step: %.2f\n", det_step_ms / seg_step_ms);
+    run_bench(o);
     return 0;
   } catch (const psa::Error& e) {
     std::fprintf(stderr, "bench_detect: %s\n", e.what());

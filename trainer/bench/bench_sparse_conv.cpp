@@ -107,10 +107,7 @@ double minkunet_forward_flops(const MinkUNetConfig& c, CoordinateManager& m) {
   return f;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  CLI::App app{"Sparse-convolution engine benchmark"};
+struct BenchOptions {
   std::string frame = "../shared/data/real/semkitti_00_000000.bin";
   double voxel = 0.1;
   int repeats = 7;
@@ -121,166 +118,200 @@ int main(int argc, char** argv) {
   std::int64_t chunk_rows = 0;
   bool default_allocator = false, skip_tensor_ops = false, skip_net = false;
   std::string gemm_name = "automatic";
-  app.add_option("--frame", frame, "KITTI .bin scan (float32 x, y, z, intensity)");
-  app.add_option("--voxel", voxel, "voxel size in metres");
-  app.add_option("--repeats", repeats, "timed runs per number (median reported)");
-  app.add_option("--channels", channels, "C_in = C_out values for the single-conv benchmark")->delimiter(',');
-  app.add_option("--threads", threads, "intra-op thread counts to run")->delimiter(',');
-  app.add_option("--net-voxels", net_voxels, "voxel cap for the MinkUNet scan");
-  app.add_option("--json", json_path, "also write the numbers as JSON here");
-  app.add_option("--chunk-rows", chunk_rows, "pairs per CPU-kernel chunk (0 = sized for L2)");
-  app.add_option("--gemm", gemm_name, "CPU GEMM: automatic, fused (AVX-512 row kernels) or blas (gather + OpenBLAS)")
+};
+
+void add_options(CLI::App& app, BenchOptions& o) {
+  app.add_option("--frame", o.frame, "KITTI .bin scan (float32 x, y, z, intensity)");
+  app.add_option("--voxel", o.voxel, "voxel size in metres");
+  app.add_option("--repeats", o.repeats, "timed runs per number (median reported)");
+  app.add_option("--channels", o.channels, "C_in = C_out values for the single-conv benchmark")->delimiter(',');
+  app.add_option("--threads", o.threads, "intra-op thread counts to run")->delimiter(',');
+  app.add_option("--net-voxels", o.net_voxels, "voxel cap for the MinkUNet scan");
+  app.add_option("--json", o.json_path, "also write the numbers as JSON here");
+  app.add_option("--chunk-rows", o.chunk_rows, "pairs per CPU-kernel chunk (0 = sized for L2)");
+  app.add_option("--gemm", o.gemm_name, "CPU GEMM: automatic, fused (AVX-512 row kernels) or blas (gather + OpenBLAS)")
       ->check(CLI::IsMember({"automatic", "fused", "blas"}));
-  app.add_flag("--default-allocator", default_allocator, "leave glibc malloc as it is (fresh tensors page-fault)");
-  app.add_flag("--skip-tensor-ops", skip_tensor_ops, "do not time the device-agnostic tensor-op path");
-  app.add_flag("--skip-net", skip_net, "do not time MinkUNet");
-  CLI11_PARSE(app, argc, argv);
+  app.add_flag("--default-allocator", o.default_allocator, "leave glibc malloc as it is (fresh tensors page-fault)");
+  app.add_flag("--skip-tensor-ops", o.skip_tensor_ops, "do not time the device-agnostic tensor-op path");
+  app.add_flag("--skip-net", o.skip_net, "do not time MinkUNet");
+}
 
-  try {
-    if (!default_allocator) keep_freed_memory_for_reuse();
-    const CpuGemm gemm = resolve_cpu_gemm(gemm_name == "fused" ? CpuGemm::fused : gemm_name == "blas" ? CpuGemm::blas : CpuGemm::automatic);
-    const EngineOptions engine{KernelMapMethod::automatic, ComputeBackend::automatic, chunk_rows, gemm};
-    const psa::PointCloud cloud = read_kitti_bin(frame);
-    VoxelizeParams vp;
-    vp.voxel_size = voxel;
-    const Voxelization vox = voxelize(cloud, vp);
-    const VoxelBatch batch = make_voxel_batch({&vox}, at::TensorOptions().dtype(at::kFloat), engine);
-    const at::Tensor coords = batch.tensor.coordinates();
-    const std::int64_t n = vox.voxels();
+// The scan, voxelised once, and what every section shares.
+struct BenchScene {
+  const BenchOptions& o;
+  EngineOptions engine;
+  psa::PointCloud cloud;
+  VoxelizeParams vp;
+  Voxelization vox;
+  VoxelBatch batch;
+  at::Tensor coords;
+  std::int64_t n = 0;  // voxels
+  std::ostringstream json;
+};
 
-    std::ostringstream json;
-    json << "{\"frame\": \"" << frame << "\", \"points\": " << cloud.size() << ", \"voxels\": " << n << ", \"voxel_size\": " << voxel
-         << ", \"repeats\": " << repeats << ", \"allocator\": \"" << (default_allocator ? "glibc default" : "keep_freed_memory_for_reuse")
+// Kernel-map build: a fresh manager each run, so the stride-1 lookup is built too. Returns the 3^3 pair count.
+std::int64_t time_kernel_maps(BenchScene& s) {
+  const KernelMapKey sub3{1, 1, 3, 1};
+  std::int64_t pairs = 0;
+  s.json << ", \"kernel_map\": {";
+  for (const auto& [method, name] : {std::pair{KernelMapMethod::cpu_hash, "cpu_hash"}, std::pair{KernelMapMethod::sorted_search, "sorted_search"}}) {
+    const double total = median_ms(s.o.repeats, 1, [&] {
+      CoordinateManager m(s.coords, EngineOptions{method, ComputeBackend::automatic, 0});
+      pairs = m.kernel_map(sub3)->pairs();
+    });
+    CoordinateManager m(s.coords, EngineOptions{method, ComputeBackend::automatic, 0});
+    const double lookup = median_ms(s.o.repeats, 1, [&] { (void)build_coordinate_index(s.coords, method); });
+    const CoordinateIndex index = build_coordinate_index(s.coords, method);
+    const double map_only = median_ms(s.o.repeats, 1, [&] { (void)build_kernel_map(index, s.coords, sub3); });
+    std::printf("kernel map 3^3 (%s): %.2f ms total = lookup %.2f ms + map %.2f ms; %lld pairs (%.2f per voxel)\n", name, total, lookup, map_only,
+                static_cast<long long>(pairs), static_cast<double>(pairs) / static_cast<double>(s.n));
+    s.json << (method == KernelMapMethod::cpu_hash ? "" : ", ") << "\"" << name << "\": {\"total_ms\": " << json_number(total)
+           << ", \"lookup_ms\": " << json_number(lookup) << ", \"map_ms\": " << json_number(map_only) << "}";
+  }
+  s.json << ", \"pairs\": " << pairs << "}";
+  return pairs;
+}
+
+// One 3^3 submanifold conv of width c: forward, backward, torch::mm on the same FLOPs, and the tensor-op path.
+// Returns forward + backward ms.
+double time_conv(BenchScene& s, int c, std::int64_t pairs, bool first) {
+  const KernelMapKey sub3{1, 1, 3, 1};
+  const int repeats = s.o.repeats;
+  const double flops = 2.0 * static_cast<double>(pairs) * c * c;
+  at::manual_seed(1);
+  const at::Tensor x0 = at::randn({s.n, c});
+  const at::Tensor w = at::randn({27, c, c}).mul_(0.05).requires_grad_();
+  const at::Tensor x = x0.clone().requires_grad_();
+  const SparseTensor input = s.batch.tensor.with_features(x);
+  (void)input.manager()->kernel_map(sub3);
+  const double fwd = median_ms(repeats, 2, [&] {
+    at::NoGradGuard no_grad;
+    (void)sparse_conv(input, w, {});
+  });
+  const SparseTensor y = sparse_conv(input, w, {});
+  const at::Tensor grad = at::randn({s.n, c});
+  const double bwd = median_ms(repeats, 2, [&] {
+    (void)torch::autograd::grad({y.features()}, {x, w}, {grad}, /*retain_graph=*/true);
+  });
+  // torch::mm on the same FLOPs: (pairs x C)(C x C) into a reused output.
+  const at::Tensor a = at::randn({pairs, c}), b = at::randn({c, c});
+  at::Tensor out = at::empty({pairs, c});
+  const double mm = median_ms(repeats, 2, [&] { at::mm_out(out, a, b); });
+  double tensor_ops = 0;
+  if (!s.o.skip_tensor_ops) {
+    const SparseTensor slow(s.coords, x0, EngineOptions{KernelMapMethod::cpu_hash, ComputeBackend::tensor_ops, 0});
+    (void)slow.manager()->kernel_map(sub3);
+    tensor_ops = median_ms(std::max(3, repeats / 2), 1, [&] {
+      at::NoGradGuard no_grad;
+      (void)sparse_conv(slow, w, {});
+    });
+  }
+  const double fwd_gflops = flops / fwd / 1e6, bwd_gflops = 2 * flops / bwd / 1e6, mm_gflops = flops / mm / 1e6;
+  std::printf("conv 3^3 C=%3d: forward %7.2f ms (%6.1f GFLOP/s, %3.0f%% of mm)  backward %7.2f ms (%6.1f GFLOP/s)  mm %6.2f ms (%6.1f GFLOP/s)",
+              c, fwd, fwd_gflops, 100 * fwd_gflops / mm_gflops, bwd, bwd_gflops, mm, mm_gflops);
+  if (!s.o.skip_tensor_ops) std::printf("  tensor-op path forward %7.2f ms", tensor_ops);
+  std::printf("\n");
+  s.json << (first ? "" : ", ") << "{\"channels\": " << c << ", \"forward_ms\": " << json_number(fwd) << ", \"forward_gflops\": " << json_number(fwd_gflops)
+         << ", \"backward_ms\": " << json_number(bwd) << ", \"backward_gflops\": " << json_number(bwd_gflops) << ", \"mm_ms\": " << json_number(mm)
+         << ", \"mm_gflops\": " << json_number(mm_gflops) << ", \"forward_fraction_of_mm\": " << json_number(fwd_gflops / mm_gflops)
+         << ", \"tensor_ops_forward_ms\": " << json_number(tensor_ops) << "}";
+  return fwd + bwd;
+}
+
+// MinkUNet forward and forward + backward on the scan capped at --net-voxels; returns forward + backward ms.
+double time_minkunet(BenchScene& s) {
+  VoxelizeParams capped = s.vp;
+  capped.max_voxels = s.o.net_voxels;
+  const Voxelization small = voxelize(s.cloud, capped);
+  MinkUNet net(MinkUNetConfig::reference());
+  net->train();
+  const auto options = at::TensorOptions().dtype(at::kFloat);
+  const double forward_ms = median_ms(std::max(3, s.o.repeats / 2), 1, [&] {
+    at::NoGradGuard no_grad;
+    const VoxelBatch b = make_voxel_batch({&small}, options, s.engine);
+    (void)net->forward(b.tensor);
+  });
+  const double step_ms = median_ms(std::max(3, s.o.repeats / 2), 1, [&] {
+    const VoxelBatch b = make_voxel_batch({&small}, options, s.engine);
+    const SparseTensor out = net->forward(b.tensor);
+    out.features().square().mean().backward();
+  });
+  const VoxelBatch probe = make_voxel_batch({&small}, options, s.engine);
+  {
+    at::NoGradGuard no_grad;
+    (void)net->forward(probe.tensor);
+  }
+  const double gflop = minkunet_forward_flops(net->config(), *probe.tensor.manager()) / 1e9;
+  std::printf("MinkUNet (%.2f M params) on %lld voxels (%.1f GFLOP forward): forward %.1f ms (%.1f GFLOP/s), forward+backward %.1f ms (%.1f GFLOP/s); "
+              "coordinate levels and kernel maps included\n",
+              static_cast<double>(net->parameter_count()) / 1e6, static_cast<long long>(small.voxels()), gflop, forward_ms, gflop / forward_ms * 1e3,
+              step_ms, 3 * gflop / step_ms * 1e3);
+  std::printf("  levels (stride: voxels, 3^3 pairs per voxel):");
+  for (int st = 1; st <= 16; st *= 2)
+    std::printf(" %d: %lld, %.2f;", st, static_cast<long long>(probe.tensor.manager()->rows(st)),
+                static_cast<double>(probe.tensor.manager()->kernel_map({st, st, 3, 1})->pairs()) / static_cast<double>(probe.tensor.manager()->rows(st)));
+  std::printf("\n");
+  s.json << ", \"minkunet\": {\"voxels\": " << small.voxels() << ", \"forward_gflop\": " << json_number(gflop)
+         << ", \"forward_ms\": " << json_number(forward_ms) << ", \"forward_backward_ms\": " << json_number(step_ms) << "}";
+  return step_ms;
+}
+
+// Speed-ups against the first thread count, forward + backward, all measured in this run.
+void print_speedups(const BenchOptions& o, const std::vector<std::pair<int, std::vector<double>>>& summary) {
+  std::printf("\nforward + backward speed-up over %d thread(s), this run:\n", summary.front().first);
+  for (std::size_t i = 1; i < summary.size(); ++i) {
+    std::printf("  %d threads:", summary[i].first);
+    for (std::size_t k = 0; k < summary[i].second.size(); ++k) {
+      const bool net = !o.skip_net && k + 1 == summary[i].second.size();
+      std::printf(" %s %.2fx", net ? "MinkUNet" : ("conv C=" + std::to_string(o.channels[k])).c_str(), summary.front().second[k] / summary[i].second[k]);
+    }
+    std::printf("\n");
+  }
+}
+
+void run_bench(const BenchOptions& o) {
+  if (!o.default_allocator) keep_freed_memory_for_reuse();
+  const CpuGemm gemm = resolve_cpu_gemm(o.gemm_name == "fused" ? CpuGemm::fused : o.gemm_name == "blas" ? CpuGemm::blas : CpuGemm::automatic);
+  BenchScene s{o, EngineOptions{KernelMapMethod::automatic, ComputeBackend::automatic, o.chunk_rows, gemm}, read_kitti_bin(o.frame), {}, {}, {}, {}, 0, {}};
+  s.vp.voxel_size = o.voxel;
+  s.vox = voxelize(s.cloud, s.vp);
+  s.batch = make_voxel_batch({&s.vox}, at::TensorOptions().dtype(at::kFloat), s.engine);
+  s.coords = s.batch.tensor.coordinates();
+  s.n = s.vox.voxels();
+  s.json << "{\"frame\": \"" << o.frame << "\", \"points\": " << s.cloud.size() << ", \"voxels\": " << s.n << ", \"voxel_size\": " << o.voxel
+         << ", \"repeats\": " << o.repeats << ", \"allocator\": \"" << (o.default_allocator ? "glibc default" : "keep_freed_memory_for_reuse")
          << "\", \"load_before\": \"" << load_average() << "\", \"runs\": [";
-    std::printf("frame %s: %zu points -> %lld voxels at %.3g m; CPU GEMM %s; load average %s\n", frame.c_str(), cloud.size(), static_cast<long long>(n),
-                voxel, to_string(gemm), load_average().c_str());
-    // Per thread count: each conv width's forward + backward, and MinkUNet's forward + backward (the summary).
-    std::vector<std::pair<int, std::vector<double>>> summary;
+  std::printf("frame %s: %zu points -> %lld voxels at %.3g m; CPU GEMM %s; load average %s\n", o.frame.c_str(), s.cloud.size(),
+              static_cast<long long>(s.n), o.voxel, to_string(gemm), load_average().c_str());
+  // Per thread count: each conv width's forward + backward, and MinkUNet's forward + backward (the summary).
+  std::vector<std::pair<int, std::vector<double>>> summary;
+  for (std::size_t ti = 0; ti < o.threads.size(); ++ti) {
+    set_compute_threads(o.threads[ti]);
+    std::printf("\n== %d thread(s) ==\n", compute_threads());
+    summary.emplace_back(o.threads[ti], std::vector<double>{});
+    s.json << (ti == 0 ? "" : ", ") << "{\"threads\": " << o.threads[ti];
+    const std::int64_t pairs = time_kernel_maps(s);
+    s.json << ", \"conv\": [";
+    for (std::size_t ci = 0; ci < o.channels.size(); ++ci) summary.back().second.push_back(time_conv(s, o.channels[ci], pairs, ci == 0));
+    s.json << "]";
+    if (!o.skip_net) summary.back().second.push_back(time_minkunet(s));
+    s.json << "}";
+  }
+  s.json << "], \"load_after\": \"" << load_average() << "\"}\n";
+  print_speedups(o, summary);
+  std::printf("\nload average after: %s\n", load_average().c_str());
+  if (!o.json_path.empty()) psa::write_file_atomic(o.json_path, s.json.str());
+}
 
-    bool first_run = true;
-    for (int t : threads) {
-      set_compute_threads(t);
-      std::printf("\n== %d thread(s) ==\n", compute_threads());
-      summary.emplace_back(t, std::vector<double>{});
-      json << (first_run ? "" : ", ") << "{\"threads\": " << t;
-      first_run = false;
+}  // namespace
 
-      // Kernel-map build: a fresh manager each run, so the stride-1 lookup is built too.
-      const KernelMapKey sub3{1, 1, 3, 1};
-      std::int64_t pairs = 0;
-      json << ", \"kernel_map\": {";
-      for (const auto& [method, name] : {std::pair{KernelMapMethod::cpu_hash, "cpu_hash"}, std::pair{KernelMapMethod::sorted_search, "sorted_search"}}) {
-        const double total = median_ms(repeats, 1, [&] {
-          CoordinateManager m(coords, EngineOptions{method, ComputeBackend::automatic, 0});
-          pairs = m.kernel_map(sub3)->pairs();
-        });
-        CoordinateManager m(coords, EngineOptions{method, ComputeBackend::automatic, 0});
-        const double lookup = median_ms(repeats, 1, [&] { (void)build_coordinate_index(coords, method); });
-        const CoordinateIndex index = build_coordinate_index(coords, method);
-        const double map_only = median_ms(repeats, 1, [&] { (void)build_kernel_map(index, coords, sub3); });
-        std::printf("kernel map 3^3 (%s): %.2f ms total = lookup %.2f ms + map %.2f ms; %lld pairs (%.2f per voxel)\n", name, total, lookup, map_only,
-                    static_cast<long long>(pairs), static_cast<double>(pairs) / static_cast<double>(n));
-        json << (method == KernelMapMethod::cpu_hash ? "" : ", ") << "\"" << name << "\": {\"total_ms\": " << json_number(total)
-             << ", \"lookup_ms\": " << json_number(lookup) << ", \"map_ms\": " << json_number(map_only) << "}";
-      }
-      json << ", \"pairs\": " << pairs << "}, \"conv\": [";
-
-      for (std::size_t ci = 0; ci < channels.size(); ++ci) {
-        const int c = channels[ci];
-        const double flops = 2.0 * static_cast<double>(pairs) * c * c;
-        at::manual_seed(1);
-        const at::Tensor x0 = at::randn({n, c});
-        const at::Tensor w = at::randn({27, c, c}).mul_(0.05).requires_grad_();
-        const at::Tensor x = x0.clone().requires_grad_();
-        const SparseTensor input = batch.tensor.with_features(x);
-        (void)input.manager()->kernel_map(sub3);
-
-        const double fwd = median_ms(repeats, 2, [&] {
-          at::NoGradGuard no_grad;
-          (void)sparse_conv(input, w, {});
-        });
-        const SparseTensor y = sparse_conv(input, w, {});
-        const at::Tensor grad = at::randn({n, c});
-        const double bwd = median_ms(repeats, 2, [&] {
-          (void)torch::autograd::grad({y.features()}, {x, w}, {grad}, /*retain_graph=*/true);
-        });
-        // torch::mm on the same FLOPs: (pairs x C)(C x C) into a reused output.
-        const at::Tensor a = at::randn({pairs, c}), b = at::randn({c, c});
-        at::Tensor out = at::empty({pairs, c});
-        const double mm = median_ms(repeats, 2, [&] { at::mm_out(out, a, b); });
-        double tensor_ops = 0;
-        if (!skip_tensor_ops) {
-          const SparseTensor slow(coords, x0, EngineOptions{KernelMapMethod::cpu_hash, ComputeBackend::tensor_ops, 0});
-          (void)slow.manager()->kernel_map(sub3);
-          tensor_ops = median_ms(std::max(3, repeats / 2), 1, [&] {
-            at::NoGradGuard no_grad;
-            (void)sparse_conv(slow, w, {});
-          });
-        }
-        summary.back().second.push_back(fwd + bwd);
-        const double fwd_gflops = flops / fwd / 1e6, bwd_gflops = 2 * flops / bwd / 1e6, mm_gflops = flops / mm / 1e6;
-        std::printf("conv 3^3 C=%3d: forward %7.2f ms (%6.1f GFLOP/s, %3.0f%% of mm)  backward %7.2f ms (%6.1f GFLOP/s)  mm %6.2f ms (%6.1f GFLOP/s)",
-                    c, fwd, fwd_gflops, 100 * fwd_gflops / mm_gflops, bwd, bwd_gflops, mm, mm_gflops);
-        if (!skip_tensor_ops) std::printf("  tensor-op path forward %7.2f ms", tensor_ops);
-        std::printf("\n");
-        json << (ci ? ", " : "") << "{\"channels\": " << c << ", \"forward_ms\": " << json_number(fwd) << ", \"forward_gflops\": " << json_number(fwd_gflops)
-             << ", \"backward_ms\": " << json_number(bwd) << ", \"backward_gflops\": " << json_number(bwd_gflops) << ", \"mm_ms\": " << json_number(mm)
-             << ", \"mm_gflops\": " << json_number(mm_gflops) << ", \"forward_fraction_of_mm\": " << json_number(fwd_gflops / mm_gflops)
-             << ", \"tensor_ops_forward_ms\": " << json_number(tensor_ops) << "}";
-      }
-      json << "]";
-
-      if (!skip_net) {
-        VoxelizeParams capped = vp;
-        capped.max_voxels = net_voxels;
-        const Voxelization small = voxelize(cloud, capped);
-        MinkUNet net(MinkUNetConfig::reference());
-        net->train();
-        double forward_ms = 0, step_ms = 0;
-        forward_ms = median_ms(std::max(3, repeats / 2), 1, [&] {
-          at::NoGradGuard no_grad;
-          const VoxelBatch b = make_voxel_batch({&small}, at::TensorOptions().dtype(at::kFloat), engine);
-          (void)net->forward(b.tensor);
-        });
-        step_ms = median_ms(std::max(3, repeats / 2), 1, [&] {
-          const VoxelBatch b = make_voxel_batch({&small}, at::TensorOptions().dtype(at::kFloat), engine);
-          const SparseTensor out = net->forward(b.tensor);
-          out.features().square().mean().backward();
-        });
-        const VoxelBatch probe = make_voxel_batch({&small}, at::TensorOptions().dtype(at::kFloat), engine);
-        {
-          at::NoGradGuard no_grad;
-          (void)net->forward(probe.tensor);
-        }
-        summary.back().second.push_back(step_ms);
-        const double gflop = minkunet_forward_flops(net->config(), *probe.tensor.manager()) / 1e9;
-        std::printf("MinkUNet (%.2f M params) on %lld voxels (%.1f GFLOP forward): forward %.1f ms (%.1f GFLOP/s), forward+backward %.1f ms (%.1f GFLOP/s); "
-                    "coordinate levels and kernel maps included\n",
-                    static_cast<double>(net->parameter_count()) / 1e6, static_cast<long long>(small.voxels()), gflop, forward_ms, gflop / forward_ms * 1e3,
-                    step_ms, 3 * gflop / step_ms * 1e3);
-        std::printf("  levels (stride: voxels, 3^3 pairs per voxel):");
-        for (int s = 1; s <= 16; s *= 2)
-          std::printf(" %d: %lld, %.2f;", s, static_cast<long long>(probe.tensor.manager()->rows(s)),
-                      static_cast<double>(probe.tensor.manager()->kernel_map({s, s, 3, 1})->pairs()) / static_cast<double>(probe.tensor.manager()->rows(s)));
-        std::printf("\n");
-        json << ", \"minkunet\": {\"voxels\": " << small.voxels() << ", \"forward_gflop\": " << json_number(gflop)
-             << ", \"forward_ms\": " << json_number(forward_ms) << ", \"forward_backward_ms\": " << json_number(step_ms) << "}";
-      }
-      json << "}";
-    }
-    json << "], \"load_after\": \"" << load_average() << "\"}\n";
-    // Speed-ups against the first thread count, forward + backward, all measured in this run.
-    std::printf("\nforward + backward speed-up over %d thread(s), this run:\n", summary.front().first);
-    for (std::size_t i = 1; i < summary.size(); ++i) {
-      std::printf("  %d threads:", summary[i].first);
-      for (std::size_t k = 0; k < summary[i].second.size(); ++k) {
-        const bool net = !skip_net && k + 1 == summary[i].second.size();
-        std::printf(" %s %.2fx", net ? "MinkUNet" : ("conv C=" + std::to_string(channels[k])).c_str(), summary.front().second[k] / summary[i].second[k]);
-      }
-      std::printf("\n");
-    }
-    std::printf("\nload average after: %s\n", load_average().c_str());
-    if (!json_path.empty()) psa::write_file_atomic(json_path, json.str());
+int main(int argc, char** argv) {
+  CLI::App app{"Sparse-convolution engine benchmark"};
+  BenchOptions o;
+  add_options(app, o);
+  CLI11_PARSE(app, argc, argv);
+  try {
+    run_bench(o);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bench_sparse_conv: error: %s\n", e.what());
     return 1;

@@ -13,5 +13,5 @@ if(TORCH_CUDA_LIBRARIES)
 endif()
 
 # Not a test: steps/s for 1..N forked local ranks.
-add_executable(bench_data_parallel ${CMAKE_CURRENT_LIST_DIR}/bench_data_parallel.cpp)
+add_executable(bench_data_parallel ${CMAKE_CURRENT_SOURCE_DIR}/bench/bench_data_parallel.cpp)
 target_link_libraries(bench_data_parallel PRIVATE psa_trainer nlohmann_json::nlohmann_json)
