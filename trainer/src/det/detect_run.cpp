@@ -32,16 +32,23 @@ std::string run_description(const DetectTrainOptions& o, const config::Params& p
   return resolved;
 }
 
-}  // namespace
-
-void predict_detections(const DetectPredictOptions& o) {
+// What both jobs do first: memory reuse, the configuration (defaults, then --config files and --set) into the
+// cfg that params is bound to, and the compute device and threads.
+c10::Device start_job(const DetectJobOptions& o, DetectConfig& cfg, const config::Params& params) {
   keep_freed_memory_for_reuse();
-  DetectConfig cfg;
-  const config::Params params = cfg.params();  // bound to cfg's fields
   params.apply(o.config);
   cfg.resolve();
   const c10::Device device = train::resolve_device(o.device);
   set_compute_threads(o.threads);
+  return device;
+}
+
+}  // namespace
+
+void predict_detections(const DetectPredictOptions& o) {
+  DetectConfig cfg;
+  const config::Params params = cfg.params();  // bound to cfg's fields
+  const c10::Device device = start_job(o, cfg, params);
   DetectionModel model = load_detection_model(o.model);
   model->to(device);
   cfg.model = model->config();
@@ -61,13 +68,9 @@ void predict_detections(const DetectPredictOptions& o) {
 }
 
 void train_detector(const DetectTrainOptions& o) {
-  keep_freed_memory_for_reuse();
   DetectConfig cfg;
   const config::Params params = cfg.params();  // bound to cfg's fields
-  params.apply(o.config);
-  cfg.resolve();
-  const c10::Device device = train::resolve_device(o.device);
-  set_compute_threads(o.threads);
+  const c10::Device device = start_job(o, cfg, params);
   cfg.model.backbone = o.pretrained == "none" ? minkunet_variant(cfg.backbone) : read_checkpoint_config(o.pretrained);
   const std::string resolved = run_description(o, params, cfg);
   if (o.print_config) {
