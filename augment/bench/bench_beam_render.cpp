@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "psa/common/stopwatch.hpp"
 #include "psa/augment/beam_render.hpp"
 #include "psa/augment/scan_rings.hpp"
 #include "psa/data/frame.hpp"
@@ -29,18 +30,12 @@ int main(int argc, char** argv) {
       for (const auto sampling : {psa::augment::PixelSampling::centre, psa::augment::PixelSampling::corner}) {
         psa::augment::RenderParams params;
         params.sampling = sampling;
-        std::vector<double> ms;
         std::size_t out_points = 0;
-        for (int r = 0; r < repetitions; ++r) {
-          const auto t0 = std::chrono::steady_clock::now();
-          const auto rendering = psa::augment::render_beam_pattern(scene, sensor, params);
-          const auto t1 = std::chrono::steady_clock::now();
-          out_points = rendering.source.size();
-          ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
-        }
-        std::sort(ms.begin(), ms.end());
+        const psa::RunTimes t = psa::time_runs(repetitions, 0, [&] {
+          out_points = psa::augment::render_beam_pattern(scene, sensor, params).source.size();
+        });
         const std::string name = sensor.short_name + (sampling == psa::augment::PixelSampling::corner ? "/c" : "");
-        std::printf("%-8s %9.3f %9.3f %10zu %10.1f %9.1f\n", name.c_str(), ms[ms.size() / 2], ms.front(), out_points,
+        std::printf("%-8s %9.3f %9.3f %10zu %10.1f %9.1f\n", name.c_str(), t.median_ms, t.min_ms, out_points,
                     100.0 * static_cast<double>(out_points) / static_cast<double>(scene.size()), 20.0);
       }
     }
@@ -50,17 +45,11 @@ int main(int argc, char** argv) {
       with_rings.cloud.ring = psa::augment::rings_from_scan_order(with_rings.cloud);
       psa::augment::RenderParams params;
       params.rows_from_source_rings = true;
-      std::vector<double> ms;
       std::size_t out_points = 0;
-      for (int r = 0; r < repetitions; ++r) {
-        const auto t0 = std::chrono::steady_clock::now();
-        const auto rendering = psa::augment::render_beam_pattern(with_rings, psa::data::sensor_by_name("v64"), params);
-        const auto t1 = std::chrono::steady_clock::now();
-        out_points = rendering.source.size();
-        ms.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
-      }
-      std::sort(ms.begin(), ms.end());
-      std::printf("%-8s %9.3f %9.3f %10zu %10.1f %9.1f\n", "v64/r", ms[ms.size() / 2], ms.front(), out_points,
+      const psa::RunTimes t = psa::time_runs(repetitions, 0, [&] {
+        out_points = psa::augment::render_beam_pattern(with_rings, psa::data::sensor_by_name("v64"), params).source.size();
+      });
+      std::printf("%-8s %9.3f %9.3f %10zu %10.1f %9.1f\n", "v64/r", t.median_ms, t.min_ms, out_points,
                   100.0 * static_cast<double>(out_points) / static_cast<double>(scene.size()), 20.0);
     }
     std::printf("(/r = rows from the recorded rings; /c = the reference's pixel-corner sampling; paper_ms = PSA-SSL's 20 ms per cloud)\n");

@@ -22,7 +22,6 @@
 
 namespace fs = std::filesystem;
 using namespace psa;
-using Clock = std::chrono::steady_clock;
 
 namespace {
 
@@ -36,23 +35,6 @@ std::vector<std::int32_t> read_i32(const fs::path& p) {
 double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   return v.empty() ? 0 : v[v.size() / 2];
-}
-
-struct Timing {
-  double median_ms = 0, min_ms = 0;
-};
-
-// The machine is shared with other builds: the median says what a run takes here, the minimum what the
-// code takes undisturbed.
-template <class F>
-Timing time_runs(int runs, F&& f) {
-  std::vector<double> t;
-  for (int r = 0; r < runs; ++r) {
-    const auto t0 = Clock::now();
-    f();
-    t.push_back(psa::ms_since(t0));
-  }
-  return {median(t), *std::min_element(t.begin(), t.end())};
 }
 
 struct Cluster {
@@ -82,7 +64,7 @@ void bench_method(const std::string& name, const std::string& method, const std:
   preprocess::BoxFitParams fp;
   fp.method = method;
   preprocess::BoxFitter fitter(fp);
-  const Timing t = time_runs(runs, [&] {
+  const RunTimes t = time_runs(runs, 0, [&] {
     for (const auto& c : clusters) fitter.fit_rectangle(c.x, c.y);
   });
   std::string angles = "-";
@@ -114,7 +96,7 @@ void bench_stage(const std::string& name, const data::Frame& frame, const std::v
   preprocess::FrameBoxer boxer(params);
   preprocess::FrameBoxes last;
   std::vector<double> group, ground, fit, filter;
-  const Timing stage = time_runs(runs, [&] {
+  const RunTimes stage = time_runs(runs, 0, [&] {
     last = boxer.run(frame.cloud, labels);
     group.push_back(last.ms_group);
     ground.push_back(last.ms_ground);

@@ -60,14 +60,7 @@ int main(int argc, char** argv) {
     PatchworkPP pw(params);
     pw.set_stateless(true);
     psa::preprocess::GroundSegmentation seg;
-    std::vector<double> ms;
-    for (int r = 0; r < runs; ++r) {
-      const auto t0 = std::chrono::steady_clock::now();
-      pw.estimate(cloud, seg);
-      ms.push_back(psa::ms_since(t0));
-    }
-    std::sort(ms.begin(), ms.end());
-    const double med = ms[ms.size() / 2];
+    const double med = psa::time_runs(runs, 0, [&] { pw.estimate(cloud, seg); }).median_ms;
     std::vector<std::uint8_t> est(cloud.size(), 0), refmask(cloud.size(), 0);
     for (auto i : seg.ground) est[i] = 1;
     const auto sc = psa::preprocess::score_ground(est, labels, cloud.z);

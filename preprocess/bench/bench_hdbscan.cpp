@@ -21,6 +21,7 @@
 
 #include "psa/common/atomic_file.hpp"
 #include "psa/common/memory.hpp"
+#include "psa/common/stopwatch.hpp"
 #include "psa/data/frame.hpp"
 #include "psa/preprocess/cluster/hdbscan.hpp"
 #include "psa/preprocess/cluster/kdtree.hpp"
@@ -66,17 +67,10 @@ BenchArgs parse_args(int argc, char** argv) {
   return b;
 }
 
-// Median wall time of `runs` calls of body, seconds; the last call's result stays in `result`.
+// Median wall time of `runs` calls of body, seconds.
 template <class Body>
 double median_seconds(int runs, Body&& body) {
-  std::vector<double> secs;
-  for (int r = 0; r < runs; ++r) {
-    const auto t0 = std::chrono::steady_clock::now();
-    body();
-    secs.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
-  }
-  std::sort(secs.begin(), secs.end());
-  return secs[secs.size() / 2];
+  return time_runs(runs, 0, body).median_ms / 1000;
 }
 
 // The non-ground points of a frame as xyz triples, without the (0,0,0) no-return rows (the Ouster frame has 34102;

@@ -29,16 +29,10 @@ namespace det = psa::trainer::det;
 
 namespace {
 
-double median_ms(int repeats, const std::function<void()>& body) {
-  body();  // warm-up: allocator, kernel maps
-  std::vector<double> ms;
-  for (int r = 0; r < repeats; ++r) {
-    const auto t0 = std::chrono::steady_clock::now();
-    body();
-    ms.push_back(psa::ms_since(t0));
-  }
-  std::sort(ms.begin(), ms.end());
-  return ms[ms.size() / 2];
+// Median of `repeats` timed runs after one warm-up (allocator, kernel maps).
+template <class Body>
+double median_ms(int repeats, Body&& body) {
+  return psa::time_runs(repeats, 1, body).median_ms;
 }
 
 struct BenchOptions {

@@ -31,7 +31,6 @@
 namespace {
 
 using namespace psa::trainer;
-using Clock = std::chrono::steady_clock;
 
 psa::PointCloud read_kitti_bin(const std::string& path) {
   const std::string bytes = psa::read_file(path);
@@ -49,16 +48,9 @@ psa::PointCloud read_kitti_bin(const std::string& path) {
 
 
 // Median of `repeats` timed runs of `body` after `warmup` untimed ones.
-double median_ms(int repeats, int warmup, const std::function<void()>& body) {
-  for (int i = 0; i < warmup; ++i) body();
-  std::vector<double> t;
-  for (int i = 0; i < repeats; ++i) {
-    const auto t0 = Clock::now();
-    body();
-    t.push_back(psa::ms_since(t0));
-  }
-  std::sort(t.begin(), t.end());
-  return t[t.size() / 2];
+template <class Body>
+double median_ms(int repeats, int warmup, Body&& body) {
+  return psa::time_runs(repeats, warmup, body).median_ms;
 }
 
 std::string load_average() {
