@@ -2,6 +2,7 @@
 add_library(psa_preprocess STATIC
   src/batch/batch_runner.cpp
   src/boxes/aggregation_chunks.cpp
+  src/boxes/bev_alignment.cpp
   src/boxes/bev_rectangle.cpp
   src/boxes/box_eval.cpp
   src/boxes/box_fit.cpp

@@ -45,21 +45,22 @@ struct Scan {
 // height sees little of it), as cluster `label`. Like the thinning beams of a real scan, a scan keeps only the
 // points within 2.5 m of the nearest one it sees, so no single scan has the whole length of the car. `stripe`
 // >= 0 keeps only the 0.5 m stripes along the face whose parity is `stripe`.
-void add_car(Scan& scan, const Eigen::Isometry3d& pose, std::int32_t label, int stripe = -1) {
+void add_car(Scan& scan, const Eigen::Isometry3d& pose, std::int32_t label, int stripe = -1,
+             const Eigen::Vector3d& car_centre = kCarCentre) {
   const Eigen::Vector3d eye = pose.translation();
   const Eigen::Matrix3d r = Eigen::AngleAxisd(kCarYaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
   const double hl = kCarLength / 2, hw = kCarWidth / 2, hh = kCarHeight / 2;
   const Eigen::Vector3d normals[4] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}};
   std::vector<Eigen::Vector3d> seen;
   for (const Eigen::Vector3d& n : normals) {
-    const Eigen::Vector3d centre = kCarCentre + r * Eigen::Vector3d(n.x() * hl, n.y() * hw, 0);
+    const Eigen::Vector3d centre = car_centre + r * Eigen::Vector3d(n.x() * hl, n.y() * hw, 0);
     if ((r * n).dot(eye - centre) <= 0) continue;  // turned away
     const Eigen::Vector3d along = n.x() != 0 ? Eigen::Vector3d(0, 1, 0) : Eigen::Vector3d(1, 0, 0);
     const double half = n.x() != 0 ? hw : hl;
     for (double s = -half; s <= half + 1e-9; s += 0.1) {
       if (stripe >= 0 && static_cast<int>(std::floor((s + half) / 0.5)) % 2 != stripe) continue;
       for (double z = -hh; z <= hh + 1e-9; z += 0.1)
-        seen.push_back(kCarCentre + r * (Eigen::Vector3d(n.x() * hl, n.y() * hw, 0) + s * along) + Eigen::Vector3d(0, 0, z));
+        seen.push_back(car_centre + r * (Eigen::Vector3d(n.x() * hl, n.y() * hw, 0) + s * along) + Eigen::Vector3d(0, 0, z));
     }
   }
   double nearest = 1e9;
@@ -216,6 +217,57 @@ TEST(TemporalAggregation, MovingObjectsAlignedByTheirCentroids) {
     EXPECT_NEAR(w.cy, -4.0, 0.05);
     EXPECT_LT(std::max(w.l, w.w), 0.7);  // not smeared along its path
   }
+}
+
+// A car driving 0.5 m per frame along its heading, overtaken by the sensor (1 m per frame): the first scans see its
+// rear and the start of its side, later ones more of the side, so the centroid of what a scan sees moves otherwise
+// than the car does (the scans that see only the side stay apart: their clusters overlap too little). Aligned by
+// the centroid difference the tracked scans smear into a longer box that drifts against the car; refined by ICP
+// they are one rigid object, whose box keeps one offset to the car (the part no tracked scan saw) in every scan.
+TEST(TemporalAggregation, AMovingCarIsAlignedByIcpWhereCentroidsMislead) {
+  const Eigen::Vector3d heading(std::cos(kCarYaw), std::sin(kCarYaw), 0);
+  const auto centre_at = [&](int f) { return Eigen::Vector3d(kCarCentre + heading * (0.5 * f - 5.0)); };
+  std::vector<Scan> scans;
+  for (int f = 0; f < kFrames; ++f) {
+    Scan s;
+    add_ground(s, sensor_pose(f));
+    add_car(s, sensor_pose(f), 0, -1, centre_at(f));
+    scans.push_back(std::move(s));
+  }
+  const auto sequence = sequence_of(scans);
+  FrameBoxer boxer(permissive_filters());
+  AggregationParams p = window3();
+  p.max_drift_per_frame = 0.05;  // the car's 0.5 m per frame is motion, not a changing view
+  const auto tracks = link_object_tracks(sequence, p);
+  ASSERT_EQ(tracks.size(), 1u);
+  ASSERT_TRUE(tracks[0].moving);
+  ASSERT_GE(tracks[0].members.size(), 5u);
+  struct Fit {
+    double error_spread = 0;  // max - min over the tracked scans of the box centre's distance to the car's
+    double length = 0;
+  };
+  const auto fit = [&](const std::string& alignment) {
+    p.moving_alignment = alignment;
+    const AggregatedBoxes result = aggregate_boxes(sequence, boxer, p);
+    double lo = 1e9, hi = 0;
+    Fit out;
+    for (const ClusterRef& m : tracks[0].members) {
+      const cache::BoxRecord& car = result.frames[m.frame].records.at(0);
+      EXPECT_EQ(car.aggregated_frames, tracks[0].members.size());
+      const Box3D w = move_box(car.box, sensor_pose(static_cast<int>(m.frame)), Eigen::Isometry3d::Identity());
+      const Eigen::Vector3d truth = centre_at(static_cast<int>(m.frame));
+      const double error = std::hypot(w.cx - truth.x(), w.cy - truth.y());
+      lo = std::min(lo, error), hi = std::max(hi, error);
+      out.length = std::max(w.l, w.w);
+    }
+    out.error_spread = hi - lo;
+    return out;
+  };
+  const Fit icp = fit("icp"), by_centroid = fit("centroid");
+  EXPECT_LT(icp.error_spread, 0.02);          // one rigid box that moves with the car
+  EXPECT_GT(by_centroid.error_spread, 0.2);  // a box that drifts against it
+  EXPECT_LE(icp.length, kCarLength + 0.05);   // never longer than the car
+  EXPECT_GT(by_centroid.length, icp.length + 0.1);  // the smear
 }
 
 TEST(TemporalAggregation, ANeighbourMergedInOneScanIsVotedOut) {

@@ -12,6 +12,7 @@
 #include "psa/common/cache/cluster_cache.hpp"
 #include "psa/common/error.hpp"
 #include "psa/common/stopwatch.hpp"
+#include "psa/preprocess/boxes/bev_alignment.hpp"
 
 namespace psa::preprocess {
 
@@ -29,6 +30,10 @@ void AggregationParams::validate() const {
   if (!(max_runner_up > 0 && max_runner_up <= 1)) throw UsageError("aggregate.max_runner_up must lie in (0, 1], got " + std::to_string(max_runner_up));
   if (min_support < 1) throw UsageError("aggregate.min_support must be >= 1 frame, got " + std::to_string(min_support));
   if (chunk_frames < 2) throw UsageError("aggregate.chunk_frames must be >= 2, got " + std::to_string(chunk_frames));
+  if (!(icp_min_diagonal >= 0) || !std::isfinite(icp_min_diagonal))
+    throw UsageError("aggregate.icp_min_diagonal must be >= 0 m, got " + std::to_string(icp_min_diagonal));
+  if (moving_alignment != "centroid" && moving_alignment != "icp")
+    throw UsageError("aggregate.moving_alignment must be centroid or icp, got '" + moving_alignment + "'");
 }
 
 config::Params bind_params(AggregationParams& p) {
@@ -48,6 +53,8 @@ config::Params bind_params(AggregationParams& p) {
     c.add(k.key, k.value, k.help);
   c.add("moving", &p.moving, "also aggregate moving objects, aligned by their centroids (true)");
   c.add("max_moving_drift", &p.max_moving_drift_per_frame, "a moving object's centroid moves at most this much per frame, m (2)");
+  c.add("moving_alignment", &p.moving_alignment, "a moving track's scans aligned by their centroids (centroid) or refined by ICP (icp)");
+  c.add("icp_min_diagonal", &p.icp_min_diagonal, "ICP only for objects of at least this bird's-eye diagonal, m (3)");
   c.add("min_support", &p.min_support, "frames of the track a union point's voxel must have points of (2)");
   c.add("chunk_frames", &p.chunk_frames, "frames of a sequence processed together; tracks stay within a chunk (100)");
   return c;
@@ -356,16 +363,43 @@ std::size_t reference_member(const ObjectTrack& t, std::span<const ScanClusters>
   return best;
 }
 
-// Where a member's object is relative to the reference's, in the world: zero for a static track, the centroid
-// difference for a moving one (which aligns the moving object's scans before the union).
-Eigen::Vector3d track_offset(const ObjectTrack& t, const ClusterRef& member, const ClusterRef& reference) {
-  if (!t.moving) return Eigen::Vector3d::Zero();
-  Eigen::Vector3d at_member = Eigen::Vector3d::Zero(), at_reference = Eigen::Vector3d::Zero();
-  for (std::size_t k = 0; k < t.members.size(); ++k) {
-    if (t.members[k] == member) at_member = t.centroids[k];
+// A cluster's points in the world, bird's-eye.
+std::vector<Eigen::Vector2d> world_bev(const ScanClusters& f, std::int32_t cluster) {
+  std::vector<Eigen::Vector2d> out;
+  for (std::size_t i = f.offsets[static_cast<std::size_t>(cluster)]; i < f.offsets[static_cast<std::size_t>(cluster) + 1]; ++i)
+    out.push_back((f.pose * point_of(f.points, i)).head<2>());
+  return out;
+}
+
+// The diagonal of the points' bird's-eye bounding box, m.
+double bev_diagonal(const std::vector<Eigen::Vector2d>& points) {
+  if (points.empty()) return 0;
+  Eigen::Vector2d lo = points.front(), hi = points.front();
+  for (const Eigen::Vector2d& q : points) lo = lo.cwiseMin(q), hi = hi.cwiseMax(q);
+  return (hi - lo).norm();
+}
+
+// Where each member's object is relative to the reference's, in the world (members' order): zero for a static
+// track; for a moving one the centroid difference, its bird's-eye part refined by ICP against the reference's
+// points when moving_alignment is icp and the reference spans icp_min_diagonal. These offsets align the scans
+// before the union and move its box back.
+std::vector<Eigen::Vector3d> member_offsets(const ObjectTrack& t, const ClusterRef& reference, std::span<const ScanClusters> frames,
+                                            const AggregationParams& p) {
+  std::vector<Eigen::Vector3d> out(t.members.size(), Eigen::Vector3d::Zero());
+  if (!t.moving) return out;
+  Eigen::Vector3d at_reference = Eigen::Vector3d::Zero();
+  for (std::size_t k = 0; k < t.members.size(); ++k)
     if (t.members[k] == reference) at_reference = t.centroids[k];
+  std::vector<Eigen::Vector2d> fixed;
+  if (p.moving_alignment == "icp") fixed = world_bev(frames[reference.frame], reference.cluster);
+  const bool refine = p.moving_alignment == "icp" && bev_diagonal(fixed) >= p.icp_min_diagonal;
+  for (std::size_t k = 0; k < t.members.size(); ++k) {
+    out[k] = t.centroids[k] - at_reference;
+    if (!refine || t.members[k] == reference) continue;
+    const Eigen::Vector2d xy = align_translation_2d(fixed, world_bev(frames[t.members[k].frame], t.members[k].cluster), out[k].head<2>());
+    out[k].head<2>() = xy;
   }
-  return at_member - at_reference;
+  return out;
 }
 
 // Cells of a box-shaped grid over the points of one union (a dense index: the union spans a few metres, so its
@@ -402,11 +436,13 @@ class LocalGrid {
 // others by frame, so the result does not depend on threads), kept where at least min_support members have points
 // in the same link voxel, then the lowest and highest point of each union_voxel column. Voxels and columns are
 // cells of grids over the union itself.
-PointCloud track_union(const ObjectTrack& t, const ClusterRef& own, std::span<const ScanClusters> frames, const AggregationParams& p) {
+PointCloud track_union(const ObjectTrack& t, const ClusterRef& own, const std::vector<Eigen::Vector3d>& offsets,
+                       std::span<const ScanClusters> frames, const AggregationParams& p) {
   const Eigen::Isometry3d to_ref = frames[own.frame].pose.inverse();
   std::vector<ClusterRef> order{own};
-  for (const ClusterRef& m : t.members)
-    if (!(m == own)) order.push_back(m);
+  std::vector<Eigen::Vector3d> order_offset{Eigen::Vector3d::Zero()};
+  for (std::size_t k = 0; k < t.members.size(); ++k)
+    if (!(t.members[k] == own)) order.push_back(t.members[k]), order_offset.push_back(offsets[k]);
   std::size_t total = 0;
   for (const ClusterRef& m : order) total += cluster_size(frames[m.frame], m.cluster);
   PointCloud moved;
@@ -415,7 +451,7 @@ PointCloud track_union(const ObjectTrack& t, const ClusterRef& own, std::span<co
   member_of.reserve(total);
   for (std::uint32_t k = 0; k < order.size(); ++k) {
     const ScanClusters& f = frames[order[k].frame];
-    const Eigen::Isometry3d move = to_ref * Eigen::Translation3d(-track_offset(t, order[k], own)) * f.pose;
+    const Eigen::Isometry3d move = to_ref * Eigen::Translation3d(-order_offset[k]) * f.pose;
     const std::size_t begin = f.offsets[static_cast<std::size_t>(order[k].cluster)], end = f.offsets[static_cast<std::size_t>(order[k].cluster) + 1];
     for (std::size_t i = begin; i < end; ++i) {
       const Eigen::Vector3d q = move * point_of(f.points, i);
@@ -484,7 +520,8 @@ AggregationStats aggregate_boxes(std::span<ScanClusters> frames, FrameBoxer& box
     if (ref.boxes.records.size() != ref.clusters() || ref.boxes.ground_z.size() != ref.clusters())
       throw Error("aggregation frame " + std::to_string(own.frame) + " has " + std::to_string(ref.boxes.records.size()) + " box records for " +
                   std::to_string(ref.clusters()) + " clusters");
-    const PointCloud points = track_union(t, own, frames, params);
+    const std::vector<Eigen::Vector3d> offsets = member_offsets(t, own, frames, params);
+    const PointCloud points = track_union(t, own, offsets, frames, params);
     cache::BoxRecord record = points.empty() ? ref.boxes.records[static_cast<std::size_t>(own.cluster)]
                                              : boxer.box_points(points, own.cluster, ref.boxes.ground_z[static_cast<std::size_t>(own.cluster)]);
     record.aggregated_frames = static_cast<std::uint32_t>(t.members.size());
@@ -497,9 +534,10 @@ AggregationStats aggregate_boxes(std::span<ScanClusters> frames, FrameBoxer& box
       continue;
     }
     ++stats.written;
-    for (const ClusterRef& m : t.members) {
+    for (std::size_t k = 0; k < t.members.size(); ++k) {
+      const ClusterRef& m = t.members[k];
       cache::BoxRecord moved = record;
-      moved.box = move_box(record.box, Eigen::Isometry3d(Eigen::Translation3d(track_offset(t, m, own))) * ref.pose, frames[m.frame].pose);
+      moved.box = move_box(record.box, Eigen::Isometry3d(Eigen::Translation3d(offsets[k])) * ref.pose, frames[m.frame].pose);
       replace_record(frames[m.frame].boxes, m.cluster, std::move(moved));
     }
   }

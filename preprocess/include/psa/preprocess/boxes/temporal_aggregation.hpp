@@ -38,6 +38,16 @@ struct AggregationParams {
                                      // aligned by their centroids before the union (cyclists 0.60 -> 0.69 median
                                      // BEV IoU on psa-synth v64, docs/boxes.md)
   double max_moving_drift_per_frame = 2.0;  // m: a moving object's centroid moves at most this much per frame (20 m/s)
+  std::string moving_alignment = "icp";  // how a moving track's scans are put on top of each other before the union:
+                                         // "centroid" (their centroid difference) or "icp" (that difference refined
+                                         // in the bird's-eye view by translation-only ICP against the reference
+                                         // scan: a passing object shows other faces in every scan, which moves
+                                         // its centroid by up to half its length)
+  double icp_min_diagonal = 3.0;         // m: ICP only for objects whose reference scan spans at least this bird's-
+                                         // eye diagonal (cars, trucks, buses); smaller ones keep the centroid
+                                         // difference, which is nearly unbiased for them while their few faces
+                                         // give ICP little to register (psa-synth v32 persons 0.68 -> 0.62 with
+                                         // ICP, cars 0.80 -> 0.87; docs/boxes.md)
   int min_support = 2;               // a union point is kept when its link_voxel holds points of at least this many
                                      // of the track's frames: a neighbour merged into the cluster in one frame would
                                      // otherwise widen the box, which encloses every point
@@ -85,7 +95,7 @@ struct ClusterRef {
 // Clusters of one object in several frames, by frame; at least two, at most one per frame.
 struct ObjectTrack {
   std::vector<ClusterRef> members;
-  bool moving = false;                     // linked as a moving object: members are aligned by their centroids
+  bool moving = false;                     // linked as a moving object: members are aligned (moving_alignment)
   std::vector<Eigen::Vector3d> centroids;  // world centroid of each member's points
 };
 
