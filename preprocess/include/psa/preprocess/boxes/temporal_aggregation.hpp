@@ -4,7 +4,8 @@
 // the world with the frames' LiDAR poses, clusters of frames at most K apart that occupy the same world voxels are
 // linked (a moving object's clusters once the later one is shifted back by their centroid drift), linked clusters
 // form object tracks (at most one cluster per frame; static and moving tracks apart), and each track's box is fitted
-// once on the union of its clusters' points (a moving track's aligned by their centroids) in the frame where the
+// once on the union of its clusters' points (a moving track's aligned by their centroids, refined by bird's-eye ICP
+// for large objects: bev_alignment.hpp) in the frame where the
 // object has most points, then written to every frame of the track in that frame's coordinates.
 // Clusters without a track keep their single-frame box.
 #include <Eigen/Geometry>
