@@ -12,6 +12,7 @@
 
 #include "psa/common/box_overlap.hpp"
 #include "psa/common/error.hpp"
+#include "psa/preprocess/boxes/box_eval.hpp"
 #include "psa/preprocess/boxes/temporal_aggregation.hpp"
 
 namespace psa::preprocess {
@@ -268,6 +269,38 @@ TEST(TemporalAggregation, AMovingCarIsAlignedByIcpWhereCentroidsMislead) {
   EXPECT_GT(by_centroid.error_spread, 0.2);  // a box that drifts against it
   EXPECT_LE(icp.length, kCarLength + 0.05);   // never longer than the car
   EXPECT_GT(by_centroid.length, icp.length + 0.1);  // the smear
+}
+
+// aggregate.max_turn_deg: a union whose box turns against the reference scan's own box is refused and the members
+// keep their own boxes. Scan 4's car cluster also holds a dense 3 m line leaving the car at 45 degrees (a fence the
+// clusterer merged once): that scan becomes the reference, its own box turns with the line, the union (which votes
+// the line out) does not.
+TEST(TemporalAggregation, AUnionTurnedAgainstTheReferenceBoxIsRefused) {
+  std::vector<Scan> scans;
+  for (int f = 0; f < kFrames; ++f) scans.push_back(make_scan(f));
+  const Eigen::Vector3d corner = kCarCentre + Eigen::AngleAxisd(kCarYaw, Eigen::Vector3d::UnitZ()) * Eigen::Vector3d(-2.0, -0.9, 0);
+  const Eigen::Vector3d out(std::cos(kCarYaw + M_PI * 0.75), std::sin(kCarYaw + M_PI * 0.75), 0);
+  for (double s = 0.05; s <= 3.0; s += 0.02)
+    for (double z = -0.7; z <= 0.7; z += 0.1) scans[4].add(sensor_pose(4), corner + s * out + Eigen::Vector3d(0, 0, z), 0);
+  const auto sequence = sequence_of(scans);
+  FrameBoxer boxer(permissive_filters());
+  AggregationParams p = window3();
+  p.moving = false;
+  p.max_turn_deg = 0;  // off
+  const AggregatedBoxes written = aggregate_boxes(sequence, boxer, p);
+  ASSERT_EQ(written.stats.written, 1u);
+  const Box3D own = boxer.run(scans[4].cloud, scans[4].labels).records.at(0).box;
+  const double turn = yaw_error_mod90_deg(written.frames[4].records.at(0).box.yaw, own.yaw);
+  ASSERT_GT(turn, 2.0);
+  p.max_turn_deg = turn / 2;
+  const AggregatedBoxes refused = aggregate_boxes(sequence, boxer, p);
+  EXPECT_EQ(refused.stats.written, 0u);
+  EXPECT_EQ(refused.stats.refused, 1u);
+  for (std::size_t f = 0; f < scans.size(); ++f) {
+    const cache::BoxRecord& car = refused.frames[f].records.at(0);
+    EXPECT_EQ(car.aggregated_frames, 0u);
+    EXPECT_EQ(car.box.yaw, boxer.run(scans[f].cloud, scans[f].labels).records.at(0).box.yaw);
+  }
 }
 
 TEST(TemporalAggregation, ANeighbourMergedInOneScanIsVotedOut) {

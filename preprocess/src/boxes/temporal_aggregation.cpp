@@ -13,6 +13,7 @@
 #include "psa/common/error.hpp"
 #include "psa/common/stopwatch.hpp"
 #include "psa/preprocess/boxes/bev_alignment.hpp"
+#include "psa/preprocess/boxes/box_eval.hpp"
 
 namespace psa::preprocess {
 
@@ -28,6 +29,7 @@ void AggregationParams::validate() const {
   if (!(max_drift_share >= 0) || !std::isfinite(max_drift_share)) throw UsageError("aggregate.max_drift_share must be >= 0, got " + std::to_string(max_drift_share));
   if (!(min_overlap > 0 && min_overlap <= 1)) throw UsageError("aggregate.min_overlap must lie in (0, 1], got " + std::to_string(min_overlap));
   if (!(max_runner_up > 0 && max_runner_up <= 1)) throw UsageError("aggregate.max_runner_up must lie in (0, 1], got " + std::to_string(max_runner_up));
+  if (!(max_turn_deg >= 0 && max_turn_deg <= 45)) throw UsageError("aggregate.max_turn_deg must lie in [0, 45], got " + std::to_string(max_turn_deg));
   if (min_support < 1) throw UsageError("aggregate.min_support must be >= 1 frame, got " + std::to_string(min_support));
   if (chunk_frames < 2) throw UsageError("aggregate.chunk_frames must be >= 2, got " + std::to_string(chunk_frames));
   if (!(icp_min_diagonal >= 0) || !std::isfinite(icp_min_diagonal))
@@ -55,6 +57,7 @@ config::Params bind_params(AggregationParams& p) {
   c.add("max_moving_drift", &p.max_moving_drift_per_frame, "a moving object's centroid moves at most this much per frame, m (2)");
   c.add("moving_alignment", &p.moving_alignment, "a moving track's scans aligned by their centroids (centroid) or refined by ICP (icp)");
   c.add("icp_min_diagonal", &p.icp_min_diagonal, "ICP only for objects of at least this bird's-eye diagonal, m (3)");
+  c.add("max_turn_deg", &p.max_turn_deg, "refuse a union box turned by more than this against the reference's own box, deg (20; 0 = off)");
   c.add("min_support", &p.min_support, "frames of the track a union point's voxel must have points of (2)");
   c.add("chunk_frames", &p.chunk_frames, "frames of a sequence processed together; tracks stay within a chunk (100)");
   return c;
@@ -496,6 +499,9 @@ PointCloud track_union(const ObjectTrack& t, const ClusterRef& own, const std::v
   return out;
 }
 
+// A box whose long side is at least this many times its short side has a heading worth comparing.
+constexpr double kHeadingAspect = 1.5;
+
 void replace_record(FrameBoxes& boxes, std::int32_t cluster, cache::BoxRecord record) {
   cache::BoxRecord& old = boxes.records.at(static_cast<std::size_t>(cluster));
   if (--boxes.tag_counts[old.tag] == 0) boxes.tag_counts.erase(old.tag);
@@ -530,6 +536,15 @@ AggregationStats aggregate_boxes(std::span<ScanClusters> frames, FrameBoxer& box
     bool member_accepted = false;
     for (const ClusterRef& m : t.members) member_accepted = member_accepted || frames[m.frame].boxes.records.at(static_cast<std::size_t>(m.cluster)).accepted();
     if (!record.accepted() && member_accepted) {
+      ++stats.refused;
+      continue;
+    }
+    // Only an elongated own box has a heading to compare with (a walker's round outline gives any yaw).
+    const cache::BoxRecord& own_record = ref.boxes.records[static_cast<std::size_t>(own.cluster)];
+    const Box3D& own_box = own_record.box;
+    const bool has_heading = std::max(own_box.l, own_box.w) >= kHeadingAspect * std::min(own_box.l, own_box.w);
+    if (params.max_turn_deg > 0 && own_record.accepted() && has_heading &&
+        yaw_error_mod90_deg(record.box.yaw, own_box.yaw) > params.max_turn_deg) {
       ++stats.refused;
       continue;
     }

@@ -49,6 +49,12 @@ struct AggregationParams {
                                          // difference, which is nearly unbiased for them while their few faces
                                          // give ICP little to register (psa-synth v32 persons 0.68 -> 0.62 with
                                          // ICP, cars 0.80 -> 0.87; docs/boxes.md)
+  double max_turn_deg = 20;          // deg: a union box turned by more than this (mod 90) against the reference
+                                     // scan's own accepted box (if elongated: its long side >= 1.5x the short
+                                     // one) is refused, the members keep their own boxes; a
+                                     // misaligned or misassociated union turns, a partial view rarely does
+                                     // (psa-synth v32 cars 0.58 -> 0.61 on one set, cyclists 0.32 -> 0.38 on
+                                     // another, nothing lower; docs/boxes.md). 0 = no such check
   int min_support = 2;               // a union point is kept when its link_voxel holds points of at least this many
                                      // of the track's frames: a neighbour merged into the cluster in one frame would
                                      // otherwise widen the box, which encloses every point
