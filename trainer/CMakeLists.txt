@@ -93,6 +93,9 @@ target_link_libraries(psa_trainer PUBLIC OpenMP::OpenMP_CXX)
 # Benchmarks are plain programs printing numbers; they never run as tests.
 add_executable(bench_sparse_conv bench/bench_sparse_conv.cpp)
 target_link_libraries(bench_sparse_conv PRIVATE psa_trainer)
+# Steps/s for 1..N forked local ranks (docs/distributed.md).
+add_executable(bench_data_parallel bench/bench_data_parallel.cpp)
+target_link_libraries(bench_data_parallel PRIVATE psa_trainer nlohmann_json::nlohmann_json)
 
 # Tool main()s and their benchmarks, one .cmake fragment per area.
 foreach(fragment pretrain finetune detect distributed interop)

@@ -3,7 +3,6 @@
 // so CI timings never depend on machine load.
 //   psa-augment-bench [frame.bin] [repetitions]
 #include <algorithm>
-#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <string>

@@ -5,7 +5,6 @@
 // search returned what the exhaustive one does.
 // Usage: bench_boxes [SHARED_DIR] [--runs N] [--eps E]
 #include <algorithm>
-#include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>

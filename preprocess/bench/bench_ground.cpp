@@ -4,7 +4,6 @@
 // Usage: bench_ground [SHARED_DIR] [--runs N] [--preset upstream|reference-code] [--set key=value ...]
 #include <algorithm>
 #include <cstring>
-#include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>

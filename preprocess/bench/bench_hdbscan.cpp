@@ -7,7 +7,6 @@
 // --min-samples tests hypotheses about the reference's core-distance convention, e.g. 19 = "20 including itself";
 // --no-simd times the portable scalar code instead of the AVX-512/AVX2 kernels).
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>

@@ -289,6 +289,12 @@ TEST(TemporalAggregation, AUnionTurnedAgainstTheReferenceBoxIsRefused) {
   p.max_turn_deg = 0;  // off
   const AggregatedBoxes written = aggregate_boxes(sequence, boxer, p);
   ASSERT_EQ(written.stats.written, 1u);
+  std::size_t most = 0, reference = 0;  // the reference: the scan where the car has most points
+  for (std::size_t f = 0; f < scans.size(); ++f) {
+    const auto n = static_cast<std::size_t>(std::count(scans[f].labels.begin(), scans[f].labels.end(), 0));
+    if (n > most) most = n, reference = f;
+  }
+  ASSERT_EQ(reference, 4u);
   const Box3D own = boxer.run(scans[4].cloud, scans[4].labels).records.at(0).box;
   const double turn = yaw_error_mod90_deg(written.frames[4].records.at(0).box.yaw, own.yaw);
   ASSERT_GT(turn, 2.0);

@@ -9,10 +9,8 @@
 #include <torch/optim/sgd.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cstdio>
 #include <filesystem>
-#include <functional>
 #include <string>
 #include <vector>
 
@@ -96,10 +94,8 @@ double detection_step_ms(det::DetectionModel& model, const BenchInput& in, int r
 }
 
 // One segmentation fine-tuning step on the same backbone and voxels (random labels, SGD), batch 1.
-double segmentation_step_ms(const BenchInput& in, int repeats) {
-  psa::trainer::seg::SegModelConfig seg_config;
-  seg_config.backbone = in.cfg.model.backbone;
-  psa::trainer::seg::SegModel seg_model(seg_config);
+double segmentation_step_ms(psa::trainer::seg::SegModel& seg_model, const BenchInput& in, int repeats) {
+  const psa::trainer::seg::SegModelConfig& seg_config = seg_model->config();
   seg_model->train();
   torch::optim::SGD sgd(seg_model->parameters(), torch::optim::SGDOptions(1e-4));
   const at::Tensor labels = at::randint(0, seg_config.num_classes, {in.batch.tensor.rows()}, at::kLong);
@@ -117,6 +113,9 @@ void run_bench(const BenchOptions& o) {
   const BenchInput in = load_input(o);
   at::manual_seed(0);
   det::DetectionModel model(in.cfg.model);
+  psa::trainer::seg::SegModelConfig seg_config;
+  seg_config.backbone = in.cfg.model.backbone;
+  psa::trainer::seg::SegModel seg_model(seg_config);
   model->eval();
   const double backbone_ms = median_ms(o.repeats, [&] {
     at::NoGradGuard no_grad;
@@ -125,7 +124,7 @@ void run_bench(const BenchOptions& o) {
   const double predict_ms =
       median_ms(o.repeats, [&] { (void)det::predict_objects(*model, in.sample, in.calib, in.cfg.predict, cpu); });
   const double det_step_ms = detection_step_ms(model, in, o.repeats);
-  const double seg_step_ms = segmentation_step_ms(in, o.repeats);
+  const double seg_step_ms = segmentation_step_ms(seg_model, in, o.repeats);
   std::printf("bench_detect: frame %s, %lld points in range, %lld voxels, backbone %s, BEV trunk %d channels, head layers %d channels, regression radius %d, %d thread(s), median of %d\n",
               in.frame.ref.id.c_str(), static_cast<long long>(in.sample.points.size()), static_cast<long long>(in.sample.voxels.voxels()), o.backbone.c_str(),
               o.bev_channels, o.head_channels, o.regression_radius, o.threads, o.repeats);

@@ -12,6 +12,3 @@ if(TORCH_CUDA_LIBRARIES)
   endif()
 endif()
 
-# Not a test: steps/s for 1..N forked local ranks.
-add_executable(bench_data_parallel ${CMAKE_CURRENT_SOURCE_DIR}/bench/bench_data_parallel.cpp)
-target_link_libraries(bench_data_parallel PRIVATE psa_trainer nlohmann_json::nlohmann_json)

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <limits>
 #include <map>
 #include <unordered_map>
 
@@ -61,7 +60,7 @@ class GatedGrid {
         if (it == buckets_.end()) continue;
         for (const std::uint32_t i : it->second) {
           const double d2 = (points_[i] - q).squaredNorm();
-          if (d2 <= gate_ * gate_) body(i, d2);
+          if (d2 < gate_ * gate_) body(i, d2);
         }
       }
   }
@@ -98,26 +97,45 @@ std::vector<Eigen::Matrix2d> residual_weights(const std::vector<Eigen::Vector2d>
 
 }  // namespace
 
-Eigen::Vector2d align_translation_2d(const std::vector<Eigen::Vector2d>& fixed, const std::vector<Eigen::Vector2d>& moving,
-                                     const Eigen::Vector2d& initial, const BevAlignmentParams& params) {
-  if (fixed.empty() || moving.empty() || params.gates.empty()) return initial;
-  const std::vector<Eigen::Vector2d> target = cell_means(fixed, params.cell), source = cell_means(moving, params.cell);
-  const std::vector<Eigen::Matrix2d> weight = residual_weights(target, 3 * params.cell);
+struct BevAligner::Prepared {
+  BevAlignmentParams params;
+  std::vector<Eigen::Vector2d> target;       // the fixed side's cell means
+  std::vector<Eigen::Matrix2d> weight;       // per target cell
+  std::vector<std::unique_ptr<GatedGrid>> grids;  // per gate, over target (which never moves: it is held here)
+};
+
+BevAligner::BevAligner(const std::vector<Eigen::Vector2d>& fixed, const BevAlignmentParams& params)
+    : prepared_(std::make_unique<Prepared>()) {
+  Prepared& p = *prepared_;
+  p.params = params;
+  if (fixed.empty()) return;
+  p.target = cell_means(fixed, params.cell);
+  p.weight = residual_weights(p.target, 3 * params.cell);
+  for (const double gate : params.gates) p.grids.push_back(std::make_unique<GatedGrid>(p.target, gate));
+}
+
+BevAligner::~BevAligner() = default;
+BevAligner::BevAligner(BevAligner&&) noexcept = default;
+BevAligner& BevAligner::operator=(BevAligner&&) noexcept = default;
+
+Eigen::Vector2d BevAligner::align(const std::vector<Eigen::Vector2d>& moving, const Eigen::Vector2d& initial) const {
+  const Prepared& p = *prepared_;
+  if (p.target.empty() || moving.empty() || p.grids.empty()) return initial;
+  const std::vector<Eigen::Vector2d> source = cell_means(moving, p.params.cell);
   Eigen::Vector2d d = initial;
   std::size_t matched = 0;
-  for (const double gate : params.gates) {
-    const GatedGrid grid(target, gate);
-    for (int pass = 0; pass < params.passes_per_gate; ++pass) {
+  for (const auto& grid : p.grids) {
+    for (int pass = 0; pass < p.params.passes_per_gate; ++pass) {
       // Point-to-line where the outline is a line: minimise sum |W_i^(1/2) ((p_i - d - step) - f_i)|^2 over step.
       Eigen::Matrix2d a = Eigen::Matrix2d::Zero();
       Eigen::Vector2d b = Eigen::Vector2d::Zero();
       matched = 0;
-      for (const Eigen::Vector2d& p : source) {
-        const std::int64_t f = grid.nearest(p - d);
+      for (const Eigen::Vector2d& q : source) {
+        const std::int64_t f = grid->nearest(q - d);
         if (f < 0) continue;
-        const Eigen::Matrix2d& w = weight[static_cast<std::size_t>(f)];
+        const Eigen::Matrix2d& w = p.weight[static_cast<std::size_t>(f)];
         a += w;
-        b += w * ((p - d) - target[static_cast<std::size_t>(f)]);
+        b += w * ((q - d) - p.target[static_cast<std::size_t>(f)]);
         ++matched;
       }
       if (matched == 0) break;
@@ -127,9 +145,14 @@ Eigen::Vector2d align_translation_2d(const std::vector<Eigen::Vector2d>& fixed, 
       if (step.norm() < 1e-4) break;
     }
   }
-  const bool enough = matched >= static_cast<std::size_t>(params.min_matches) &&
-                      static_cast<double>(matched) >= params.min_matched_share * static_cast<double>(source.size());
-  return enough ? d : initial;
+  const bool enough = matched >= static_cast<std::size_t>(p.params.min_matches) &&
+                      static_cast<double>(matched) >= p.params.min_matched_share * static_cast<double>(source.size());
+  return enough && (d - initial).norm() <= p.params.max_shift ? d : initial;
+}
+
+Eigen::Vector2d align_translation_2d(const std::vector<Eigen::Vector2d>& fixed, const std::vector<Eigen::Vector2d>& moving,
+                                     const Eigen::Vector2d& initial, const BevAlignmentParams& params) {
+  return BevAligner(fixed, params).align(moving, initial);
 }
 
 }  // namespace psa::preprocess

@@ -53,7 +53,7 @@ config::Params bind_params(AggregationParams& p) {
                           Length{"max_drift_share", &p.max_drift_share, "or this share of the larger cluster's bird's-eye diagonal per frame (0.03)"},
                           Length{"union_voxel", &p.union_voxel, "the union keeps the lowest and highest point per bird's-eye cell of this size, m (0.05)"}})
     c.add(k.key, k.value, k.help);
-  c.add("moving", &p.moving, "also aggregate moving objects, aligned by their centroids (true)");
+  c.add("moving", &p.moving, "also aggregate moving objects, aligned by moving_alignment (true)");
   c.add("max_moving_drift", &p.max_moving_drift_per_frame, "a moving object's centroid moves at most this much per frame, m (2)");
   c.add("moving_alignment", &p.moving_alignment, "a moving track's scans aligned by their centroids (centroid) or refined by ICP (icp)");
   c.add("icp_min_diagonal", &p.icp_min_diagonal, "ICP only for objects of at least this bird's-eye diagonal, m (3)");
@@ -396,11 +396,11 @@ std::vector<Eigen::Vector3d> member_offsets(const ObjectTrack& t, const ClusterR
   std::vector<Eigen::Vector2d> fixed;
   if (p.moving_alignment == "icp") fixed = world_bev(frames[reference.frame], reference.cluster);
   const bool refine = p.moving_alignment == "icp" && bev_diagonal(fixed) >= p.icp_min_diagonal;
+  const BevAligner aligner(refine ? fixed : std::vector<Eigen::Vector2d>{});
   for (std::size_t k = 0; k < t.members.size(); ++k) {
     out[k] = t.centroids[k] - at_reference;
     if (!refine || t.members[k] == reference) continue;
-    const Eigen::Vector2d xy = align_translation_2d(fixed, world_bev(frames[t.members[k].frame], t.members[k].cluster), out[k].head<2>());
-    out[k].head<2>() = xy;
+    out[k].head<2>() = aligner.align(world_bev(frames[t.members[k].frame], t.members[k].cluster), out[k].head<2>());
   }
   return out;
 }

@@ -5,9 +5,6 @@
 #include <cstring>
 #include <limits>
 #include <memory>
-#include <numeric>
-#include <stdexcept>
-#include <type_traits>
 
 #include "kdtree_walk.hpp"
 #include "psa/common/error.hpp"

@@ -19,77 +19,77 @@
 
 namespace psa::preprocess {
 
-  // Distance from a point inside a node's box to the box's boundary: every point outside the box is at
-  // least this far away, which lets a search that starts at the query's leaf stop climbing early.
-  inline double inner_dist(const KdTree3::Node& nd, double px, double py, double pz) {
-    double d = std::min(px - nd.lo[0], nd.hi[0] - px);
-    d = std::min(d, std::min(py - nd.lo[1], nd.hi[1] - py));
-    d = std::min(d, std::min(pz - nd.lo[2], nd.hi[2] - pz));
-    return std::max(d, 0.0);
+// Distance from a point inside a node's box to the box's boundary: every point outside the box is at
+// least this far away, which lets a search that starts at the query's leaf stop climbing early.
+inline double inner_dist(const KdTree3::Node& nd, double px, double py, double pz) {
+  double d = std::min(px - nd.lo[0], nd.hi[0] - px);
+  d = std::min(d, std::min(py - nd.lo[1], nd.hi[1] - py));
+  d = std::min(d, std::min(pz - nd.lo[2], nd.hi[2] - pz));
+  return std::max(d, 0.0);
+}
+
+// Squared distance between two nodes' boxes (0 if they overlap).
+inline double box_box_dist2(const KdTree3::Node& a, const KdTree3::Node& b) {
+  double d = 0;
+  for (int k = 0; k < 3; ++k) {
+    const double t = a.lo[k] > b.hi[k] ? double(a.lo[k]) - b.hi[k] : (b.lo[k] > a.hi[k] ? double(b.lo[k]) - a.hi[k] : 0.0);
+    d += t * t;
   }
+  return d;
+}
 
-  // Squared distance between two nodes' boxes (0 if they overlap).
-  inline double box_box_dist2(const KdTree3::Node& a, const KdTree3::Node& b) {
-    double d = 0;
-    for (int k = 0; k < 3; ++k) {
-      const double t = a.lo[k] > b.hi[k] ? double(a.lo[k]) - b.hi[k] : (b.lo[k] > a.hi[k] ? double(b.lo[k]) - a.hi[k] : 0.0);
-      d += t * t;
-    }
-    return d;
-  }
+// A query box for box_dist2_float: x y z and a fourth lane, which is ignored.
+struct FloatBox {
+  alignas(16) float lo[4] = {0, 0, 0, 0};
+  alignas(16) float hi[4] = {0, 0, 0, 0};
+};
+inline FloatBox float_box(const KdTree3::Node& nd) { return {{nd.lo[0], nd.lo[1], nd.lo[2], 0}, {nd.hi[0], nd.hi[1], nd.hi[2], 0}}; }
+inline FloatBox float_box(float x, float y, float z) { return {{x, y, z, 0}, {x, y, z, 0}}; }
 
-  // A query box for box_dist2_float: x y z and a fourth lane, which is ignored.
-  struct FloatBox {
-    alignas(16) float lo[4] = {0, 0, 0, 0};
-    alignas(16) float hi[4] = {0, 0, 0, 0};
-  };
-  inline FloatBox float_box(const KdTree3::Node& nd) { return {{nd.lo[0], nd.lo[1], nd.lo[2], 0}, {nd.hi[0], nd.hi[1], nd.hi[2], 0}}; }
-  inline FloatBox float_box(float x, float y, float z) { return {{x, y, z, 0}, {x, y, z, 0}}; }
-
-  // Squared distance between a node's box and a query box (a point: lo = hi), in float and without branches.
-  // It is within a relative 3e-7 of the exact value (five roundings of 2^-24), so a search that prunes with it
-  // must widen its bound by kFloatPruneMargin.
-  inline float box_dist2_float(const KdTree3::Node& nd, const FloatBox& q) {
+// Squared distance between a node's box and a query box (a point: lo = hi), in float and without branches.
+// It is within a relative 3e-7 of the exact value (five roundings of 2^-24), so a search that prunes with it
+// must widen its bound by kFloatPruneMargin.
+inline float box_dist2_float(const KdTree3::Node& nd, const FloatBox& q) {
 #if defined(__SSE2__)
-    static_assert(offsetof(KdTree3::Node, hi) == offsetof(KdTree3::Node, lo) + 3 * sizeof(float), "Node keeps lo and hi adjacent");
-    // Unaligned 4-float loads of lo and hi; their fourth lanes (hi[0], begin) are zeroed by the mask.
-    const __m128 lo = _mm_loadu_ps(nd.lo), hi = _mm_loadu_ps(nd.hi);
-    const __m128 t = _mm_max_ps(_mm_max_ps(_mm_sub_ps(lo, _mm_load_ps(q.hi)), _mm_sub_ps(_mm_load_ps(q.lo), hi)),
-                                _mm_setzero_ps());
-    const __m128 xyz = _mm_and_ps(t, _mm_castsi128_ps(_mm_set_epi32(0, -1, -1, -1)));
-    const __m128 sq = _mm_mul_ps(xyz, xyz);
-    alignas(16) float v[4];
-    _mm_store_ps(v, sq);
-    return (v[0] + v[1]) + v[2];
+  static_assert(offsetof(KdTree3::Node, hi) == offsetof(KdTree3::Node, lo) + 3 * sizeof(float), "Node keeps lo and hi adjacent");
+  // Unaligned 4-float loads of lo and hi; their fourth lanes (hi[0], begin) are zeroed by the mask.
+  const __m128 lo = _mm_loadu_ps(nd.lo), hi = _mm_loadu_ps(nd.hi);
+  const __m128 t = _mm_max_ps(_mm_max_ps(_mm_sub_ps(lo, _mm_load_ps(q.hi)), _mm_sub_ps(_mm_load_ps(q.lo), hi)),
+                              _mm_setzero_ps());
+  const __m128 xyz = _mm_and_ps(t, _mm_castsi128_ps(_mm_set_epi32(0, -1, -1, -1)));
+  const __m128 sq = _mm_mul_ps(xyz, xyz);
+  alignas(16) float v[4];
+  _mm_store_ps(v, sq);
+  return (v[0] + v[1]) + v[2];
 #else
-    float d = 0;
-    for (int k = 0; k < 3; ++k) {
-      const float t = std::max(std::max(nd.lo[k] - q.hi[k], q.lo[k] - nd.hi[k]), 0.0f);
-      d += t * t;
-    }
-    return d;
+  float d = 0;
+  for (int k = 0; k < 3; ++k) {
+    const float t = std::max(std::max(nd.lo[k] - q.hi[k], q.lo[k] - nd.hi[k]), 0.0f);
+    d += t * t;
+  }
+  return d;
 #endif
-  }
-  inline constexpr double kFloatPruneMargin = 1 + 4e-6;
-  // The float bound for such tests: a float value (box distance, or a weight from float distances) above it is
-  // certainly above the exact bound b. +inf below 1e-30 and above 1e38, where float underflow or overflow could
-  // exceed the margin: there the float test never prunes.
-  inline float float_bound(double b) {
-    return (b < 1e-30 || !(b < 1e38)) ? std::numeric_limits<float>::infinity()
-                                      : static_cast<float>(b * kFloatPruneMargin);
-  }
+}
+inline constexpr double kFloatPruneMargin = 1 + 4e-6;
+// The float bound for such tests: a float value (box distance, or a weight from float distances) above it is
+// certainly above the exact bound b. +inf below 1e-30 and above 1e38, where float underflow or overflow could
+// exceed the margin: there the float test never prunes.
+inline float float_bound(double b) {
+  return (b < 1e-30 || !(b < 1e38)) ? std::numeric_limits<float>::infinity()
+                                    : static_cast<float>(b * kFloatPruneMargin);
+}
 
-  // Squared distance from a point to a node's box.
-  inline double box_dist2(const KdTree3::Node& nd, double px, double py, double pz) {
-    double d = 0, t;
-    t = px < nd.lo[0] ? nd.lo[0] - px : (px > nd.hi[0] ? px - nd.hi[0] : 0.0);
-    d += t * t;
-    t = py < nd.lo[1] ? nd.lo[1] - py : (py > nd.hi[1] ? py - nd.hi[1] : 0.0);
-    d += t * t;
-    t = pz < nd.lo[2] ? nd.lo[2] - pz : (pz > nd.hi[2] ? pz - nd.hi[2] : 0.0);
-    d += t * t;
-    return d;
-  }
+// Squared distance from a point to a node's box.
+inline double box_dist2(const KdTree3::Node& nd, double px, double py, double pz) {
+  double d = 0, t;
+  t = px < nd.lo[0] ? nd.lo[0] - px : (px > nd.hi[0] ? px - nd.hi[0] : 0.0);
+  d += t * t;
+  t = py < nd.lo[1] ? nd.lo[1] - py : (py > nd.hi[1] ? py - nd.hi[1] : 0.0);
+  d += t * t;
+  t = pz < nd.lo[2] ? nd.lo[2] - pz : (pz > nd.hi[2] ? pz - nd.hi[2] : 0.0);
+  d += t * t;
+  return d;
+}
 
 // No distance: the entries of a plain depth-first walk.
 struct NoDistance {};

@@ -25,6 +25,14 @@ namespace psa::trainer::seg {
 namespace fs = std::filesystem;
 namespace {
 
+// OUT/sequences/XX/predictions/NNNNNN.label for "XX/NNNNNN" (the layout evaluate_semantics.py reads), else
+// OUT/predictions/<id>.label.
+std::string prediction_label_path(const std::string& out, const std::string& frame_id) {
+  const std::string seq = sequence_of(frame_id);
+  if (seq.empty()) return (fs::path(out) / "predictions" / (frame_id + ".label")).string();
+  return (fs::path(out) / "sequences" / seq / "predictions" / (frame_id.substr(seq.size() + 1) + ".label")).string();
+}
+
 void check_options(const SegEvalOptions& o) {
   if (o.model.empty() || o.dataset.empty()) throw UsageError("--model and --dataset are required (or --task detection)");
   if (o.voxel_size < 0) throw UsageError("--voxel-size must be >= 0, got " + std::to_string(o.voxel_size));
@@ -64,12 +72,6 @@ void write_metrics(const SegEvalOptions& o, const ConfusionMatrix& confusion, co
 }
 
 }  // namespace
-
-std::string prediction_label_path(const std::string& out, const std::string& frame_id) {
-  const std::string seq = sequence_of(frame_id);
-  if (seq.empty()) return (fs::path(out) / "predictions" / (frame_id + ".label")).string();
-  return (fs::path(out) / "sequences" / seq / "predictions" / (frame_id.substr(seq.size() + 1) + ".label")).string();
-}
 
 void evaluate_segmentation(const SegEvalOptions& o) {
   check_options(o);

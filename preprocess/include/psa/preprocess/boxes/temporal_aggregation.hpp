@@ -36,7 +36,7 @@ struct AggregationParams {
                                       // psa-synth (docs/boxes.md)
   bool moving = true;                // also aggregate moving objects: links whose later cluster overlaps better
                                      // shifted back by the centroid drift form moving tracks, whose clusters are
-                                     // aligned by their centroids before the union (cyclists 0.60 -> 0.69 median
+                                     // aligned (moving_alignment) before the union (cyclists 0.60 -> 0.69 median
                                      // BEV IoU on psa-synth v64, docs/boxes.md)
   double max_moving_drift_per_frame = 2.0;  // m: a moving object's centroid moves at most this much per frame (20 m/s)
   std::string moving_alignment = "icp";  // how a moving track's scans are put on top of each other before the union:
@@ -53,8 +53,8 @@ struct AggregationParams {
                                      // scan's own accepted box (if elongated: its long side >= 1.5x the short
                                      // one) is refused, the members keep their own boxes; a
                                      // misaligned or misassociated union turns, a partial view rarely does
-                                     // (psa-synth v32 cars 0.58 -> 0.61 on one set, cyclists 0.32 -> 0.38 on
-                                     // another, nothing lower; docs/boxes.md). 0 = no such check
+                                     // (psa-synth v32 cars 0.581 -> 0.615 on one set, cyclists 0.324 -> 0.375
+                                     // on another, no class lower than without it; docs/boxes.md). 0 = no such check
   int min_support = 2;               // a union point is kept when its link_voxel holds points of at least this many
                                      // of the track's frames: a neighbour merged into the cluster in one frame would
                                      // otherwise widen the box, which encloses every point

@@ -24,8 +24,4 @@ struct SegEvalOptions {
 // psa::UsageError for bad options or an empty frame selection; psa::Error naming the file and frame otherwise.
 void evaluate_segmentation(const SegEvalOptions& options);
 
-// OUT/sequences/XX/predictions/NNNNNN.label for "XX/NNNNNN" (the layout evaluate_semantics.py reads), else
-// OUT/predictions/<id>.label.
-std::string prediction_label_path(const std::string& out, const std::string& frame_id);
-
 }  // namespace psa::trainer::seg
