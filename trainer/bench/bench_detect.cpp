@@ -44,11 +44,17 @@ struct BenchOptions {
 void add_options(CLI::App& app, BenchOptions& o) {
   app.add_option("--dataset", o.dataset, "KITTI-layout split (velodyne, label_2, calib)");
   app.add_option("--backbone", o.backbone, "MinkUNet variant");
-  app.add_option("--repeats", o.repeats, "timed repeats per measurement");
-  app.add_option("--threads", o.threads, "compute threads");
-  app.add_option("--bev-channels", o.bev_channels, "width of the BEV trunk (model.bev_channels)");
-  app.add_option("--head-channels", o.head_channels, "hidden 3x3 layer before each head (model.head_channels; 0 = none)");
-  app.add_option("--regression-radius", o.regression_radius, "cells around each centre with regression targets (data.regression_radius)");
+  struct Count {
+    const char* flag;
+    int* value;
+    const char* help;
+  };
+  for (const Count& c : {Count{"--repeats", &o.repeats, "timed repeats per measurement"},
+                         Count{"--threads", &o.threads, "compute threads"},
+                         Count{"--bev-channels", &o.bev_channels, "width of the BEV trunk (model.bev_channels)"},
+                         Count{"--head-channels", &o.head_channels, "hidden 3x3 layer before each head (model.head_channels; 0 = none)"},
+                         Count{"--regression-radius", &o.regression_radius, "cells around each centre with regression targets (data.regression_radius)"}})
+    app.add_option(c.flag, *c.value, c.help);
 }
 
 // The first frame of the split as the detector sees it.
